@@ -1,0 +1,270 @@
+"""HDF5 run file: the versioned, documented layout every run writes and every tool reads.
+
+Layout, ``schema_version`` 1 (all SI; readable with plain h5py, no jbox needed)::
+
+    /                       attrs: schema_version (int), status ('running' | 'complete' |
+                            'interrupted' | 'failed'), stop_reason (str), scenario_toml (str,
+                            the validated scenario with every default filled in), seed (int),
+                            versions (JSON str: jbox, pymunk, numpy, h5py, python),
+                            created_utc (str)
+    /geometry               attrs: the scene's geometry scalars (for a J-box: width_m,
+                            inner_radius_m, outer_radius_m, inlet_height_m, outlet_height_m,
+                            depth_m, wall_thickness_m)
+    /geometry/walls/<part>  (K, 2) float64: polyline of the wall *face* (the surface the tow
+                            touches), one dataset per wall part; attr ``part_index`` (int)
+    /tow                    attrs: segment_length_m, thickness_m, segment_mass_kg,
+                            linear_density_kg_per_m, bending_stiffness
+    /tow/laid_time_s        (S,) float64: time each segment left the feed (S = emitted so far)
+    /tow/arc_length_m       (S,) float64: arc length of the segment centre from the tow start
+    /tow/pulled_time_s      (S,) float64: time the puller removed it, NaN while still in the box
+    /tow/rest_angle_rad     (S,) float64: crimp rest angle of the joint between i-1 and i
+    /frames/time_s          (F,) float64: sim time of each frame
+    /frames/step            (F,) int64
+    /frames/start, count    (F,) int64: frame f's segment rows are [start[f], start[f]+count[f])
+    /frames/seg_id          (M,) int32: segment ids (tow order, 0 = first laid), ascending
+    /frames/position_m      (M, 2) float32: segment centre
+    /frames/angle_rad       (M,) float32: segment axis angle; the segment spans local x in
+                            [-l/2, +l/2], its -l/2 end joined to segment id-1
+    /frames/velocity_m_per_s (M, 2) float32
+    /frames/<stat>          (F,) float64 per-frame solver health: joint_gap_max_m,
+                            overlap_p99_m, overlap_max_m, n_contacts
+    /contacts/ (optional)   per-frame contacts, ragged like frames: start, count (F,); a, b
+                            (C,) int32 (segment id, or -1 - wall part_index for a wall);
+                            point_m (C, 2), normal (C, 2) (from a to b), force_N (C, 2)
+                            (force on b by a)
+    /series/<name>          (T,) float64 per-step scalars: time_s, n_segments, arm_x_m,
+                            kinetic_energy_J, pull_force_N, emitted_m, pulled_m
+
+Per-frame and per-step datasets are chunked and resizable. The file is written under a
+temporary name (``<name>.partial``) and flushed after every frame, so a killed run leaves a
+readable file with every flushed frame; a finished (or interrupted) run is renamed to its
+final name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+
+import h5py
+import numpy as np
+
+SCHEMA_VERSION = 1
+SERIES_NAMES = (
+    "time_s",
+    "n_segments",
+    "arm_x_m",
+    "kinetic_energy_J",
+    "pull_force_N",
+    "emitted_m",
+    "pulled_m",
+)
+FRAME_STATS = ("joint_gap_max_m", "overlap_p99_m", "overlap_max_m", "n_contacts")
+
+
+def _extendable(group: h5py.Group, name: str, shape_tail: tuple, dtype, chunk: int = 4096):
+    return group.create_dataset(
+        name,
+        shape=(0, *shape_tail),
+        maxshape=(None, *shape_tail),
+        dtype=dtype,
+        chunks=(chunk, *shape_tail),
+    )
+
+
+def _append(ds: h5py.Dataset, values: np.ndarray) -> None:
+    n = ds.shape[0]
+    k = len(values)
+    if k == 0:
+        return
+    ds.resize(n + k, axis=0)
+    ds[n : n + k] = values
+
+
+@dataclass
+class WallPolyline:
+    """A wall part's face as a polyline: name, index, (K, 2) points in m."""
+
+    name: str
+    index: int
+    points: np.ndarray
+
+
+class RunFileWriter:
+    """Writes one run file incrementally; see the module docstring for the layout.
+
+    Open with the final path; data goes to ``path + '.partial'`` until :meth:`close`, which
+    renames it. Every :meth:`write_frame` is followed by a flush.
+    """
+
+    def __init__(
+        self,
+        path: str,
+        *,
+        scenario_toml: str,
+        seed: int,
+        versions: dict,
+        geometry_attrs: dict,
+        walls: list[WallPolyline],
+        tow_attrs: dict,
+        with_contacts: bool = False,
+    ) -> None:
+        self.path = path
+        self.tmp_path = path + ".partial"
+        f = h5py.File(self.tmp_path, "w", libver="latest")
+        self.f = f
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["status"] = "running"
+        f.attrs["stop_reason"] = ""
+        f.attrs["scenario_toml"] = scenario_toml
+        f.attrs["seed"] = int(seed)
+        f.attrs["versions"] = json.dumps(versions, sort_keys=True)
+        f.attrs["created_utc"] = versions.get("created_utc", "")
+        g = f.create_group("geometry")
+        for k, v in geometry_attrs.items():
+            g.attrs[k] = v
+        wg = g.create_group("walls")
+        for w in walls:
+            ds = wg.create_dataset(w.name, data=np.asarray(w.points, dtype=np.float64))
+            ds.attrs["part_index"] = int(w.index)
+        t = f.create_group("tow")
+        for k, v in tow_attrs.items():
+            t.attrs[k] = v
+        self.tow = t
+        for name in ("laid_time_s", "arc_length_m", "pulled_time_s", "rest_angle_rad"):
+            _extendable(t, name, (), np.float64)
+        fr = f.create_group("frames")
+        self.frames = fr
+        _extendable(fr, "time_s", (), np.float64, 256)
+        _extendable(fr, "step", (), np.int64, 256)
+        _extendable(fr, "start", (), np.int64, 256)
+        _extendable(fr, "count", (), np.int64, 256)
+        _extendable(fr, "seg_id", (), np.int32, 16384)
+        _extendable(fr, "position_m", (2,), np.float32, 16384)
+        _extendable(fr, "angle_rad", (), np.float32, 16384)
+        _extendable(fr, "velocity_m_per_s", (2,), np.float32, 16384)
+        for name in FRAME_STATS:
+            _extendable(fr, name, (), np.float64, 256)
+        self.contacts = None
+        if with_contacts:
+            c = f.create_group("contacts")
+            self.contacts = c
+            _extendable(c, "start", (), np.int64, 256)
+            _extendable(c, "count", (), np.int64, 256)
+            _extendable(c, "a", (), np.int32, 16384)
+            _extendable(c, "b", (), np.int32, 16384)
+            for name in ("point_m", "normal", "force_N"):
+                _extendable(c, name, (2,), np.float32, 16384)
+        s = f.create_group("series")
+        self.series = s
+        for name in SERIES_NAMES:
+            _extendable(s, name, (), np.float64, 8192)
+        self._n_rows = 0
+        self._n_contacts = 0
+        self._n_tow_written = 0
+        f.swmr_mode = False
+        f.flush()
+
+    # -- per-segment tow data -------------------------------------------------------------
+    def write_tow(
+        self,
+        laid_time_s: np.ndarray,
+        arc_length_m: np.ndarray,
+        pulled_time_s: np.ndarray,
+        rest_angle_rad: np.ndarray,
+    ) -> None:
+        """Write the per-segment arrays (S,) in full; S only grows between calls."""
+        arrays = {
+            "laid_time_s": laid_time_s,
+            "arc_length_m": arc_length_m,
+            "pulled_time_s": pulled_time_s,
+            "rest_angle_rad": rest_angle_rad,
+        }
+        n = len(laid_time_s)
+        for name, a in arrays.items():
+            ds = self.tow[name]
+            if ds.shape[0] != n:
+                ds.resize(n, axis=0)
+            ds[:] = np.asarray(a, dtype=np.float64)
+        self._n_tow_written = n
+
+    # -- per-frame data -------------------------------------------------------------------
+    def write_frame(
+        self,
+        time_s: float,
+        step: int,
+        seg_id: np.ndarray,
+        position_m: np.ndarray,
+        angle_rad: np.ndarray,
+        velocity_m_per_s: np.ndarray,
+        stats: dict,
+        contacts: dict | None = None,
+    ) -> None:
+        """Append one frame: ids (n,), positions (n, 2), angles (n,), velocities (n, 2)."""
+        fr = self.frames
+        n = len(seg_id)
+        _append(fr["time_s"], np.array([time_s]))
+        _append(fr["step"], np.array([step]))
+        _append(fr["start"], np.array([self._n_rows]))
+        _append(fr["count"], np.array([n]))
+        _append(fr["seg_id"], np.asarray(seg_id, dtype=np.int32))
+        _append(fr["position_m"], np.asarray(position_m, dtype=np.float32).reshape(n, 2))
+        _append(fr["angle_rad"], np.asarray(angle_rad, dtype=np.float32))
+        _append(fr["velocity_m_per_s"], np.asarray(velocity_m_per_s, np.float32).reshape(n, 2))
+        for name in FRAME_STATS:
+            _append(fr[name], np.array([float(stats.get(name, np.nan))]))
+        self._n_rows += n
+        if self.contacts is not None:
+            c = self.contacts
+            k = 0 if contacts is None else len(contacts["a"])
+            _append(c["start"], np.array([self._n_contacts]))
+            _append(c["count"], np.array([k]))
+            if k:
+                _append(c["a"], np.asarray(contacts["a"], np.int32))
+                _append(c["b"], np.asarray(contacts["b"], np.int32))
+                for name in ("point_m", "normal", "force_N"):
+                    _append(c[name], np.asarray(contacts[name], np.float32).reshape(k, 2))
+            self._n_contacts += k
+
+    def append_series(self, columns: dict[str, np.ndarray]) -> None:
+        """Append buffered per-step scalars; every name in SERIES_NAMES, equal lengths."""
+        for name in SERIES_NAMES:
+            _append(self.series[name], np.asarray(columns[name], dtype=np.float64))
+
+    def flush(self) -> None:
+        self.f.flush()
+
+    def close(self, status: str, stop_reason: str = "") -> str:
+        """Mark the run's status, close and rename to the final path; returns it."""
+        self.f.attrs["status"] = status
+        self.f.attrs["stop_reason"] = stop_reason
+        self.f.flush()
+        self.f.close()
+        os.replace(self.tmp_path, self.path)
+        return self.path
+
+
+def read_frame(f: h5py.File, index: int) -> dict:
+    """One frame of an open run file as arrays: time_s, seg_id (n,), position_m (n, 2), ..."""
+    fr = f["frames"]
+    s = int(fr["start"][index])
+    n = int(fr["count"][index])
+    return {
+        "time_s": float(fr["time_s"][index]),
+        "step": int(fr["step"][index]),
+        "seg_id": fr["seg_id"][s : s + n],
+        "position_m": fr["position_m"][s : s + n].astype(np.float64),
+        "angle_rad": fr["angle_rad"][s : s + n].astype(np.float64),
+        "velocity_m_per_s": fr["velocity_m_per_s"][s : s + n].astype(np.float64),
+    }
+
+
+def read_contacts(f: h5py.File, index: int) -> dict | None:
+    """Contacts of frame ``index`` (see layout), or None when the run did not record them."""
+    if "contacts" not in f:
+        return None
+    c = f["contacts"]
+    s = int(c["start"][index])
+    n = int(c["count"][index])
+    return {k: c[k][s : s + n] for k in ("a", "b", "point_m", "normal", "force_N")}
