@@ -1,0 +1,275 @@
+"""Recordings from run files, and opening them in the Rerun viewer.
+
+:func:`record_from_runfile` replays a run file (schema 1, see :mod:`dem.io.runfile`) through
+a :class:`plaiting.recording.Recorder`: every stored frame, the per-step series from
+``/series`` (with ``step`` interpolated from the frames' time/step pairs) and the per-frame
+solver stats from ``/frames``. A run still marked ``running`` (the ``.partial`` file of a
+killed run) is read as far as it was flushed. Analysis results, from the run file's
+``/analysis`` group or passed in (the ``jbox analyse --json`` object), add their series:
+every ``<field>_series`` with a ``<field>_series_t`` beside it under a top-level key becomes
+the series ``<key>_<field>`` (e.g. ``bed_tilt.deg_series`` -> ``bed_tilt_deg``). An optional
+``overlays`` key gives per-frame scene overlays: ``time_s`` (G,) and any of ``bed_points``,
+``tilt_line``, ``gap_segments`` (G entries each, the shapes of
+:meth:`Recorder.log_frame`'s extras); each frame takes the overlay nearest in time.
+
+:func:`view` opens a recording (making it first from a run file) in the viewer, or says how.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import h5py
+import numpy as np
+
+from dem.io.runfile import FRAME_STATS
+from plaiting.recording import Recorder
+
+
+def open_runfile(path: str) -> tuple[h5py.File, str | None]:
+    """Open a run file read-only; returns (file, temporary copy to delete or None).
+
+    Falls back to ``path + '.partial'`` when ``path`` is missing. A file killed while open
+    for writing carries HDF5's "open for write" flag and refuses to open; then a temporary
+    copy with the flag cleared (what ``h5clear -s`` does) is opened instead.
+    """
+    if not os.path.exists(path) and os.path.exists(path + ".partial"):
+        path = path + ".partial"
+    try:
+        return h5py.File(path, "r"), None
+    except OSError as err:
+        if "h5clear" not in str(err) and "already open" not in str(err):
+            raise
+    fd, tmp = tempfile.mkstemp(suffix=".h5", prefix="jbox-record-")
+    os.close(fd)
+    shutil.copyfile(path, tmp)
+    _clear_status_flags(tmp)
+    return h5py.File(tmp, "r", locking=False), tmp
+
+
+def _clear_status_flags(path: str) -> None:
+    """Zero the file-consistency flags of a version 2/3 superblock and fix its checksum."""
+    with open(path, "r+b") as fh:
+        head = bytearray(fh.read(12))
+        if head[:8] != b"\x89HDF\r\n\x1a\n" or head[8] not in (2, 3):
+            raise OSError(f"{path}: cannot clear the open-for-write flag (superblock v{head[8]})")
+        size = 12 + 4 * head[9]  # signature..flags, then four addresses
+        fh.seek(0)
+        sb = bytearray(fh.read(size))
+        sb[11] = 0
+        fh.seek(0)
+        fh.write(sb)
+        fh.write(_lookup3(bytes(sb)).to_bytes(4, "little"))
+
+
+def _rot(x: int, k: int) -> int:
+    return ((x << k) | (x >> (32 - k))) & 0xFFFFFFFF
+
+
+def _lookup3(data: bytes, initval: int = 0) -> int:
+    """Bob Jenkins' lookup3 ``hashlittle``, the checksum of HDF5 metadata."""
+    m = 0xFFFFFFFF
+    n = len(data)
+    a = b = c = (0xDEADBEEF + n + initval) & m
+    i = 0
+    while n > 12:
+        a = (a + int.from_bytes(data[i : i + 4], "little")) & m
+        b = (b + int.from_bytes(data[i + 4 : i + 8], "little")) & m
+        c = (c + int.from_bytes(data[i + 8 : i + 12], "little")) & m
+        for x, y, z, k in ((0, 2, 1, 4), (1, 0, 2, 6), (2, 1, 0, 8),
+                           (0, 2, 1, 16), (1, 0, 2, 19), (2, 1, 0, 4)):
+            v = [a, b, c]
+            v[x] = (v[x] - v[y]) & m
+            v[x] ^= _rot(v[y], k)
+            v[y] = (v[y] + v[z]) & m
+            a, b, c = v
+        i += 12
+        n -= 12
+    if n == 0:
+        return c
+    tail = data[i:] + bytes(12 - n)
+    a = (a + int.from_bytes(tail[0:4], "little")) & m
+    b = (b + int.from_bytes(tail[4:8], "little")) & m
+    c = (c + int.from_bytes(tail[8:12], "little")) & m
+    for x, y, k in ((2, 1, 14), (0, 2, 11), (1, 0, 25), (2, 1, 16), (0, 2, 4), (1, 0, 14),
+                    (2, 1, 24)):
+        v = [a, b, c]
+        v[x] ^= v[y]
+        v[x] = (v[x] - _rot(v[y], k)) & m
+        a, b, c = v
+    return c
+
+
+def _h5_to_dict(g: h5py.Group) -> dict:
+    """A group as nested dicts: subgroups -> dicts, datasets -> arrays, attrs -> values; an
+    attribute ``json`` holding a JSON object is merged in."""
+    out: dict = {}
+    for k, v in g.attrs.items():
+        if k == "json":
+            out.update(json.loads(v))
+        else:
+            out[k] = v
+    for k, v in g.items():
+        out[k] = _h5_to_dict(v) if isinstance(v, h5py.Group) else v[()]
+    return out
+
+
+def analysis_series(analysis: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``<key>_<field>`` -> (t (T,) s, values (T,)) for every ``<field>_series`` that has a
+    ``<field>_series_t`` beside it under a top-level key of ``analysis``."""
+    out = {}
+    for key, obj in analysis.items():
+        if not isinstance(obj, dict):
+            continue
+        for field, values in obj.items():
+            if not field.endswith("series") or field + "_t" not in obj:
+                continue
+            t = np.asarray(obj[field + "_t"], dtype=np.float64).ravel()
+            v = np.asarray(values, dtype=np.float64).ravel()
+            if len(t) != len(v) or len(t) == 0:
+                continue
+            stem = field[: -len("series")].rstrip("_")
+            out[f"{key}_{stem}" if stem else key] = (t, v)
+    return out
+
+
+def _overlay_at(overlays: dict, time_s: float) -> dict:
+    t = np.asarray(overlays.get("time_s", []), dtype=np.float64)
+    if len(t) == 0:
+        return {}
+    j = int(np.argmin(np.abs(t - time_s)))
+    return {k: overlays[k][j] for k in ("bed_points", "tilt_line", "gap_segments")
+            if k in overlays and j < len(overlays[k]) and overlays[k][j] is not None}
+
+
+def record_from_runfile(h5_path: str, rrd_path: str, analysis: dict | None = None,
+                        *, layer_period_s: float | None = None) -> dict:
+    """Write the recording of run file ``h5_path`` to ``rrd_path``; returns an info dict:
+    rrd_path, status, n_frames, n_series_rows, series (names), analysis_series (names),
+    entity_paths, bytes."""
+    f, tmp = open_runfile(h5_path)
+    try:
+        return _record(f, rrd_path, analysis, layer_period_s)
+    finally:
+        f.close()
+        if tmp:
+            os.unlink(tmp)
+
+
+def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s) -> dict:
+    geometry = dict(f["geometry"].attrs) if "geometry" in f else {}
+    walls = {}
+    if "geometry/walls" in f:
+        walls = {k: ds[()] for k, ds in f["geometry/walls"].items()}
+    tow = f["tow"]
+    laid = tow["laid_time_s"][()] if "laid_time_s" in tow else np.zeros(0)
+    fr = f["frames"]
+    # a killed run may have grown some frame datasets further than others
+    n_frames = min(len(fr[k]) for k in ("time_s", "step", "start", "count"))
+    frame_t = fr["time_s"][:n_frames]
+    frame_step = fr["step"][:n_frames]
+    if analysis is None and "analysis" in f:
+        analysis = _h5_to_dict(f["analysis"])
+    analysis = analysis or {}
+    finite_laid = laid[np.isfinite(laid)]
+    span = max(float(frame_t.max()) if n_frames else 0.0,
+               float(finite_laid.max()) if len(finite_laid) else 0.0) or None
+    rec = Recorder(rrd_path, geometry, walls, float(tow.attrs["segment_length_m"]),
+                   float(tow.attrs.get("thickness_m", 0.0)), laid_time_span_s=span,
+                   layer_period_s=layer_period_s,
+                   recording_name=os.path.basename(rrd_path))
+    try:
+        series = {k: v[()] for k, v in f["series"].items()} if "series" in f else {}
+        n_rows = min((len(v) for v in series.values()), default=0)
+        series = {k: np.asarray(v[:n_rows], dtype=np.float64) for k, v in series.items()}
+        arm_x_at = None
+        if n_rows and "arm_x_m" in series and "time_s" in series:
+            arm_x_at = lambda t: float(np.interp(t, series["time_s"], series["arm_x_m"]))  # noqa: E731
+        overlays = analysis.get("overlays") if isinstance(analysis.get("overlays"), dict) else {}
+        starts, counts = fr["start"][:n_frames], fr["count"][:n_frames]
+        n_rows_frames = min(len(fr[k]) for k in ("seg_id", "position_m", "angle_rad"))
+        for i in range(n_frames):
+            s, n = int(starts[i]), int(counts[i])
+            if s + n > n_rows_frames:
+                n_frames = i
+                break
+            extras = _overlay_at(overlays, float(frame_t[i])) if overlays else {}
+            if arm_x_at is not None:
+                extras["arm_x_m"] = arm_x_at(float(frame_t[i]))
+            rec.log_frame(float(frame_t[i]), int(frame_step[i]), fr["seg_id"][s : s + n],
+                          fr["position_m"][s : s + n], fr["angle_rad"][s : s + n], laid, extras)
+        stats = {k: fr[k][:n_frames] for k in FRAME_STATS if k in fr}
+        if n_frames:
+            rec.log_series({"time_s": frame_t[:n_frames], "step": frame_step[:n_frames],
+                            **{k: np.asarray(v, np.float64) for k, v in stats.items()}})
+        if n_rows and "time_s" in series:
+            cols = dict(series)
+            if n_frames >= 2 and "step" not in cols:
+                cols["step"] = np.rint(np.interp(cols["time_s"], frame_t[:n_frames],
+                                                 frame_step[:n_frames])).astype(np.int64)
+            rec.log_series(cols)
+        extra = analysis_series(analysis)
+        for name, (t, v) in extra.items():
+            rec.log_series({"time_s": t, name: v})
+    finally:
+        rec.close()
+    names = sorted(set(series) - {"time_s", "step"} | set(stats))
+    return {
+        "rrd_path": rrd_path,
+        "status": str(f.attrs.get("status", "")),
+        "n_frames": n_frames,
+        "n_series_rows": n_rows,
+        "series": names,
+        "analysis_series": sorted(extra),
+        "entity_paths": sorted(rec.entity_paths),
+        "bytes": os.path.getsize(rrd_path),
+    }
+
+
+def rerun_executable() -> str | None:
+    """The ``rerun`` program: beside this Python (a venv's bin) or on PATH."""
+    here = os.path.join(os.path.dirname(sys.executable), "rerun")
+    if os.path.isfile(here) and os.access(here, os.X_OK):
+        return here
+    return shutil.which("rerun")
+
+
+def can_open_viewer() -> bool:
+    """Whether a native viewer window can start here (a display on Linux)."""
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+def view(path: str, *, spawn: bool | None = None) -> str:
+    """Open ``path`` (.rrd, or a run file: its recording is made next to it first, as
+    ``<stem>.rrd``, unless one newer than the run file is there) in the Rerun viewer.
+
+    Starts ``rerun <file>`` in the background where a viewer can start (``spawn=None``: when
+    :func:`can_open_viewer`); otherwise prints how to open it. Returns the .rrd path.
+    """
+    rrd = path
+    if not path.endswith(".rrd"):
+        stem = path[: -len(".partial")] if path.endswith(".partial") else path
+        rrd = os.path.splitext(stem)[0] + ".rrd"
+        src = path if os.path.exists(path) else path + ".partial"
+        if not os.path.exists(rrd) or os.path.getmtime(rrd) < os.path.getmtime(src):
+            info = record_from_runfile(path, rrd)
+            print(f"recorded {info['n_frames']} frames to {rrd}")
+    exe = rerun_executable()
+    if spawn is None:
+        spawn = exe is not None and can_open_viewer()
+    if spawn and exe is not None:
+        subprocess.Popen([exe, rrd], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True)
+        print(f"opened {rrd} in the Rerun viewer")
+    else:
+        cmd = exe or "rerun"
+        print(f"no viewer can start here; open the recording with:\n  {cmd} {rrd}\n"
+              f"(on a machine with a display, or `{cmd} --web-viewer {rrd}` for a browser)")
+    return rrd
