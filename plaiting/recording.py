@@ -34,8 +34,16 @@ CYCLE_S = 60.0
 ODD_LAYER_SHADE = 0.62
 _TURBO = np.array(
     [
-        [61, 53, 139], [71, 115, 235], [51, 173, 247], [24, 222, 192], [78, 249, 125],
-        [161, 253, 61], [221, 224, 55], [252, 177, 54], [247, 111, 26], [216, 55, 6],
+        [61, 53, 139],
+        [71, 115, 235],
+        [51, 173, 247],
+        [24, 222, 192],
+        [78, 249, 125],
+        [161, 253, 61],
+        [221, 224, 55],
+        [252, 177, 54],
+        [247, 111, 26],
+        [216, 55, 6],
         [161, 18, 1],
     ],
     dtype=np.float64,
@@ -193,8 +201,9 @@ class Recorder:
         ok = (ids >= 0) & (ids < len(laid))
         t[ok] = laid[ids[ok]]
         band = laid_time_band(t, self.laid_time_span_s, self.layer_period_s)
-        points, offsets, first = tow_polyline(ids, position_m, angle_rad, self.segment_length_m,
-                                              band)
+        points, offsets, first = tow_polyline(
+            ids, position_m, angle_rad, self.segment_length_m, band
+        )
         strips = np.split(_flip(points), offsets[1:-1])
         rec.log(
             bp.TOW,
@@ -227,18 +236,34 @@ class Recorder:
         bed = extras.get("bed_points")
         tilt = extras.get("tilt_line")
         gaps = extras.get("gap_segments")
-        self._overlay(bp.ARM, arms, lambda s: rr.LineStrips2D(s, radii=_LINE_UI,
-                                                              colors=[(255, 255, 255)]))
-        self._overlay(bp.FEED_POINT, _points(feed),
-                      lambda p: rr.Points2D(p, radii=-4.0, colors=[(255, 255, 0)]))
-        self._overlay(bp.NIP, _points(extras.get("nip_point")),
-                      lambda p: rr.Points2D(p, radii=-5.0, colors=[(255, 0, 255)]))
-        self._overlay(bp.BED_SURFACE, [] if bed is None or len(bed) < 2 else [bed],
-                      lambda s: rr.LineStrips2D(s, radii=-1.0, colors=[(0, 255, 255)]))
-        self._overlay(bp.TILT_LINE, [] if tilt is None else [tilt],
-                      lambda s: rr.LineStrips2D(s, radii=-2.0, colors=[(255, 80, 80)]))
-        self._overlay(bp.INNER_GAP, [g for g in (gaps or []) if len(g) >= 2],
-                      lambda s: rr.LineStrips2D(s, radii=-3.0, colors=[(255, 140, 0, 160)]))
+        self._overlay(
+            bp.ARM, arms, lambda s: rr.LineStrips2D(s, radii=_LINE_UI, colors=[(255, 255, 255)])
+        )
+        self._overlay(
+            bp.FEED_POINT,
+            _points(feed),
+            lambda p: rr.Points2D(p, radii=-4.0, colors=[(255, 255, 0)]),
+        )
+        self._overlay(
+            bp.NIP,
+            _points(extras.get("nip_point")),
+            lambda p: rr.Points2D(p, radii=-5.0, colors=[(255, 0, 255)]),
+        )
+        self._overlay(
+            bp.BED_SURFACE,
+            [] if bed is None or len(bed) < 2 else [bed],
+            lambda s: rr.LineStrips2D(s, radii=-1.0, colors=[(0, 255, 255)]),
+        )
+        self._overlay(
+            bp.TILT_LINE,
+            [] if tilt is None else [tilt],
+            lambda s: rr.LineStrips2D(s, radii=-2.0, colors=[(255, 80, 80)]),
+        )
+        self._overlay(
+            bp.INNER_GAP,
+            [g for g in (gaps or []) if len(g) >= 2],
+            lambda s: rr.LineStrips2D(s, radii=-3.0, colors=[(255, 140, 0, 160)]),
+        )
 
     def _overlay(self, path: str, items, make) -> None:
         """Log ``make(flipped items)`` at ``path``, or clear it when there is nothing."""
@@ -279,8 +304,9 @@ class Recorder:
             indexes = [rr.TimeColumn(bp.TIMELINE, duration=t[keep])]
             if step is not None:
                 indexes.append(rr.TimeColumn(bp.SEQUENCE, sequence=step[keep]))
-            self.rec.send_columns(path, indexes=indexes,
-                                  columns=rr.Scalars.columns(scalars=v[keep]))
+            self.rec.send_columns(
+                path, indexes=indexes, columns=rr.Scalars.columns(scalars=v[keep])
+            )
 
     def _flush_stats(self) -> None:
         if self._stats["time_s"]:

@@ -89,9 +89,7 @@ def default_blueprint(
     bounds = None
     if x_range_m is not None and y_range_m is not None:
         # the view is y down: scene y in [y0, y1] is view y in [-y1, -y0]
-        bounds = rrb.VisualBounds2D(
-            x_range=list(x_range_m), y_range=[-y_range_m[1], -y_range_m[0]]
-        )
+        bounds = rrb.VisualBounds2D(x_range=list(x_range_m), y_range=[-y_range_m[1], -y_range_m[0]])
     box = rrb.Spatial2DView(origin=BOX, name="J-box", visual_bounds=bounds)
 
     def plot(group: str) -> rrb.TimeSeriesView:

@@ -81,8 +81,14 @@ def _lookup3(data: bytes, initval: int = 0) -> int:
         a = (a + int.from_bytes(data[i : i + 4], "little")) & m
         b = (b + int.from_bytes(data[i + 4 : i + 8], "little")) & m
         c = (c + int.from_bytes(data[i + 8 : i + 12], "little")) & m
-        for x, y, z, k in ((0, 2, 1, 4), (1, 0, 2, 6), (2, 1, 0, 8),
-                           (0, 2, 1, 16), (1, 0, 2, 19), (2, 1, 0, 4)):
+        for x, y, z, k in (
+            (0, 2, 1, 4),
+            (1, 0, 2, 6),
+            (2, 1, 0, 8),
+            (0, 2, 1, 16),
+            (1, 0, 2, 19),
+            (2, 1, 0, 4),
+        ):
             v = [a, b, c]
             v[x] = (v[x] - v[y]) & m
             v[x] ^= _rot(v[y], k)
@@ -96,8 +102,15 @@ def _lookup3(data: bytes, initval: int = 0) -> int:
     a = (a + int.from_bytes(tail[0:4], "little")) & m
     b = (b + int.from_bytes(tail[4:8], "little")) & m
     c = (c + int.from_bytes(tail[8:12], "little")) & m
-    for x, y, k in ((2, 1, 14), (0, 2, 11), (1, 0, 25), (2, 1, 16), (0, 2, 4), (1, 0, 14),
-                    (2, 1, 24)):
+    for x, y, k in (
+        (2, 1, 14),
+        (0, 2, 11),
+        (1, 0, 25),
+        (2, 1, 16),
+        (0, 2, 4),
+        (1, 0, 14),
+        (2, 1, 24),
+    ):
         v = [a, b, c]
         v[x] ^= v[y]
         v[x] = (v[x] - _rot(v[y], k)) & m
@@ -143,12 +156,20 @@ def _overlay_at(overlays: dict, time_s: float) -> dict:
     if len(t) == 0:
         return {}
     j = int(np.argmin(np.abs(t - time_s)))
-    return {k: overlays[k][j] for k in ("bed_points", "tilt_line", "gap_segments")
-            if k in overlays and j < len(overlays[k]) and overlays[k][j] is not None}
+    return {
+        k: overlays[k][j]
+        for k in ("bed_points", "tilt_line", "gap_segments")
+        if k in overlays and j < len(overlays[k]) and overlays[k][j] is not None
+    }
 
 
-def record_from_runfile(h5_path: str, rrd_path: str, analysis: dict | None = None,
-                        *, layer_period_s: float | None = None) -> dict:
+def record_from_runfile(
+    h5_path: str,
+    rrd_path: str,
+    analysis: dict | None = None,
+    *,
+    layer_period_s: float | None = None,
+) -> dict:
     """Write the recording of run file ``h5_path`` to ``rrd_path``; returns an info dict:
     rrd_path, status, n_frames, n_series_rows, series (names), analysis_series (names),
     entity_paths, bytes."""
@@ -177,12 +198,23 @@ def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s) 
         analysis = _h5_to_dict(f["analysis"])
     analysis = analysis or {}
     finite_laid = laid[np.isfinite(laid)]
-    span = max(float(frame_t.max()) if n_frames else 0.0,
-               float(finite_laid.max()) if len(finite_laid) else 0.0) or None
-    rec = Recorder(rrd_path, geometry, walls, float(tow.attrs["segment_length_m"]),
-                   float(tow.attrs.get("thickness_m", 0.0)), laid_time_span_s=span,
-                   layer_period_s=layer_period_s,
-                   recording_name=os.path.basename(rrd_path))
+    span = (
+        max(
+            float(frame_t.max()) if n_frames else 0.0,
+            float(finite_laid.max()) if len(finite_laid) else 0.0,
+        )
+        or None
+    )
+    rec = Recorder(
+        rrd_path,
+        geometry,
+        walls,
+        float(tow.attrs["segment_length_m"]),
+        float(tow.attrs.get("thickness_m", 0.0)),
+        laid_time_span_s=span,
+        layer_period_s=layer_period_s,
+        recording_name=os.path.basename(rrd_path),
+    )
     try:
         series = {k: v[()] for k, v in f["series"].items()} if "series" in f else {}
         n_rows = min((len(v) for v in series.values()), default=0)
@@ -201,17 +233,30 @@ def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s) 
             extras = _overlay_at(overlays, float(frame_t[i])) if overlays else {}
             if arm_x_at is not None:
                 extras["arm_x_m"] = arm_x_at(float(frame_t[i]))
-            rec.log_frame(float(frame_t[i]), int(frame_step[i]), fr["seg_id"][s : s + n],
-                          fr["position_m"][s : s + n], fr["angle_rad"][s : s + n], laid, extras)
+            rec.log_frame(
+                float(frame_t[i]),
+                int(frame_step[i]),
+                fr["seg_id"][s : s + n],
+                fr["position_m"][s : s + n],
+                fr["angle_rad"][s : s + n],
+                laid,
+                extras,
+            )
         stats = {k: fr[k][:n_frames] for k in FRAME_STATS if k in fr}
         if n_frames:
-            rec.log_series({"time_s": frame_t[:n_frames], "step": frame_step[:n_frames],
-                            **{k: np.asarray(v, np.float64) for k, v in stats.items()}})
+            rec.log_series(
+                {
+                    "time_s": frame_t[:n_frames],
+                    "step": frame_step[:n_frames],
+                    **{k: np.asarray(v, np.float64) for k, v in stats.items()},
+                }
+            )
         if n_rows and "time_s" in series:
             cols = dict(series)
             if n_frames >= 2 and "step" not in cols:
-                cols["step"] = np.rint(np.interp(cols["time_s"], frame_t[:n_frames],
-                                                 frame_step[:n_frames])).astype(np.int64)
+                cols["step"] = np.rint(
+                    np.interp(cols["time_s"], frame_t[:n_frames], frame_step[:n_frames])
+                ).astype(np.int64)
             rec.log_series(cols)
         extra = analysis_series(analysis)
         for name, (t, v) in extra.items():
@@ -265,11 +310,18 @@ def view(path: str, *, spawn: bool | None = None) -> str:
     if spawn is None:
         spawn = exe is not None and can_open_viewer()
     if spawn and exe is not None:
-        subprocess.Popen([exe, rrd], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL, start_new_session=True)
+        subprocess.Popen(
+            [exe, rrd],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         print(f"opened {rrd} in the Rerun viewer")
     else:
         cmd = exe or "rerun"
-        print(f"no viewer can start here; open the recording with:\n  {cmd} {rrd}\n"
-              f"(on a machine with a display, or `{cmd} --web-viewer {rrd}` for a browser)")
+        print(
+            f"no viewer can start here; open the recording with:\n  {cmd} {rrd}\n"
+            f"(on a machine with a display, or `{cmd} --web-viewer {rrd}` for a browser)"
+        )
     return rrd
