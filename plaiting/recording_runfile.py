@@ -29,6 +29,7 @@ import numpy as np
 
 from dem.io.runfile import FRAME_STATS
 from plaiting.recording import Recorder
+from plaiting.recording_overlays import make_frame_overlays
 
 
 def open_runfile(path: str) -> tuple[h5py.File, str | None]:
@@ -133,20 +134,36 @@ def _h5_to_dict(g: h5py.Group) -> dict:
 
 
 def analysis_series(analysis: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``<key>_<field>`` -> (t (T,) s, values (T,)) for every ``<field>_series`` that has a
-    ``<field>_series_t`` beside it under a top-level key of ``analysis``."""
+    """Series found in an analysis object: ``<key>_<name>`` -> (t (T,) s, values (T,)).
+
+    Under each top-level key, a list field whose name holds ``series`` (and does not end in
+    ``_t``) is a series; its times are ``<field>_t``, else ``series_t``, else the one other
+    ``*series_t`` field of the same length. ``<name>`` is the field without ``_series``:
+    ``bed_tilt.deg_series`` -> ``bed_tilt_deg``, ``bed_tilt.height_series_m`` ->
+    ``bed_tilt_height_m``, ``inner_gap.max_m_series`` -> ``inner_gap_max_m``.
+    """
     out = {}
     for key, obj in analysis.items():
         if not isinstance(obj, dict):
             continue
+        times = {k: v for k, v in obj.items() if k.endswith("series_t")}
         for field, values in obj.items():
-            if not field.endswith("series") or field + "_t" not in obj:
+            if "series" not in field or field.endswith("_t") or isinstance(values, str | dict):
                 continue
-            t = np.asarray(obj[field + "_t"], dtype=np.float64).ravel()
-            v = np.asarray(values, dtype=np.float64).ravel()
+            try:
+                v = np.asarray(values, dtype=np.float64).ravel()
+            except (TypeError, ValueError):
+                continue
+            t = times.get(field + "_t", times.get("series_t"))
+            if t is None:
+                same = [tt for tt in times.values() if np.size(tt) == len(v)]
+                t = same[0] if len(same) == 1 else None
+            if t is None:
+                continue
+            t = np.asarray(t, dtype=np.float64).ravel()
             if len(t) != len(v) or len(t) == 0:
                 continue
-            stem = field[: -len("series")].rstrip("_")
+            stem = field.replace("_series", "").replace("series_", "").replace("series", "")
             out[f"{key}_{stem}" if stem else key] = (t, v)
     return out
 
@@ -169,20 +186,26 @@ def record_from_runfile(
     analysis: dict | None = None,
     *,
     layer_period_s: float | None = None,
+    overlays: bool = False,
 ) -> dict:
     """Write the recording of run file ``h5_path`` to ``rrd_path``; returns an info dict:
     rrd_path, status, n_frames, n_series_rows, series (names), analysis_series (names),
-    entity_paths, bytes."""
+    entity_paths, bytes.
+
+    ``layer_period_s`` (one arm sweep) shades alternate layers. ``overlays=True`` runs the
+    bed-tilt and inner-gap analysers on every frame to draw the bed surface, its tilt line and
+    the gap (slower); ``analysis['overlays']``, when given, is used instead.
+    """
     f, tmp = open_runfile(h5_path)
     try:
-        return _record(f, rrd_path, analysis, layer_period_s)
+        return _record(f, rrd_path, analysis, layer_period_s, overlays)
     finally:
         f.close()
         if tmp:
             os.unlink(tmp)
 
 
-def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s) -> dict:
+def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s, compute) -> dict:
     geometry = dict(f["geometry"].attrs) if "geometry" in f else {}
     walls = {}
     if "geometry/walls" in f:
@@ -223,6 +246,9 @@ def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s) 
         if n_rows and "arm_x_m" in series and "time_s" in series:
             arm_x_at = lambda t: float(np.interp(t, series["time_s"], series["arm_x_m"]))  # noqa: E731
         overlays = analysis.get("overlays") if isinstance(analysis.get("overlays"), dict) else {}
+        analyse = None
+        if compute and not overlays:
+            analyse = make_frame_overlays(geometry, dict(tow.attrs))
         starts, counts = fr["start"][:n_frames], fr["count"][:n_frames]
         n_rows_frames = min(len(fr[k]) for k in ("seg_id", "position_m", "angle_rad"))
         for i in range(n_frames):
@@ -231,6 +257,8 @@ def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s) 
                 n_frames = i
                 break
             extras = _overlay_at(overlays, float(frame_t[i])) if overlays else {}
+            if analyse is not None:
+                extras.update(analyse(fr["position_m"][s : s + n], fr["angle_rad"][s : s + n]))
             if arm_x_at is not None:
                 extras["arm_x_m"] = arm_x_at(float(frame_t[i]))
             rec.log_frame(

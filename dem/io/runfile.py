@@ -163,7 +163,6 @@ class RunFileWriter:
         self._n_rows = 0
         self._n_contacts = 0
         self._n_tow_written = 0
-        f.swmr_mode = False
         f.flush()
 
     # -- per-segment tow data -------------------------------------------------------------

@@ -1,0 +1,372 @@
+"""The world: the one module that owns pymunk objects.
+
+Everything outside speaks integer segment ids (chain order) and numpy arrays. The world holds
+a ``pymunk.Space``, the static wall parts (one static body per part, so the force on each part
+can be measured), the chain segments keyed by id, and the joints between consecutive ids.
+Bodies are added or removed only between steps.
+
+Solver settings come from :class:`SolverDef`. Reading state goes through ``pymunk.batch``
+(one copy into numpy buffers instead of per-body Python reads); rows come in the engine's
+order, so they are always mapped back to segment ids through the body ids.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+
+from dem.chain import ChainDef
+
+TOW_CATEGORY = 0b01
+WALL_CATEGORY = 0b10
+_TOW_FILTER = pymunk.ShapeFilter(categories=TOW_CATEGORY, mask=pymunk.ShapeFilter.ALL_MASKS())
+_NO_COLLIDE = pymunk.ShapeFilter(categories=TOW_CATEGORY, mask=0)
+WALL_COLLISION_TYPE = 2
+
+
+@dataclass(frozen=True)
+class SolverDef:
+    """Solver settings (documented defaults).
+
+    dt_s: time step of one outer step; each is split into ``substeps`` equal pymunk steps.
+    iterations: Gauss-Seidel iterations per pymunk step (pymunk default 10).
+    collision_slop_m: allowed overlap before correction; must be a small fraction of the
+        capsule radius (pymunk's default 0.1 is for pixels).
+    collision_bias: fraction of overlap left after one second (pymunk default (1-0.1)^60).
+    spatial_hash_cell_m: cell size of the spatial-hash broad phase, 0 keeps the BB tree.
+    spatial_hash_count: number of hash cells (about 10x the shape count).
+    damping: fraction of velocity kept per second (1 = none).
+    """
+
+    dt_s: float = 1e-3
+    substeps: int = 1
+    iterations: int = 10
+    collision_slop_m: float = 1e-4
+    collision_bias: float = (1.0 - 0.1) ** 60
+    spatial_hash_cell_m: float = 0.0
+    spatial_hash_count: int = 10000
+    damping: float = 1.0
+
+
+class World:
+    """A pymunk space with static wall parts and one chain addressed by segment id."""
+
+    def __init__(self, solver: SolverDef, gravity_m_per_s2: tuple[float, float] = (0.0, -9.81)):
+        s = pymunk.Space()
+        s.gravity = gravity_m_per_s2
+        s.iterations = solver.iterations
+        s.collision_slop = solver.collision_slop_m
+        s.collision_bias = solver.collision_bias
+        s.damping = solver.damping
+        if solver.spatial_hash_cell_m > 0:
+            s.use_spatial_hash(solver.spatial_hash_cell_m, solver.spatial_hash_count)
+        self.space = s
+        self.solver = solver
+        self.substep_dt = solver.dt_s / solver.substeps
+        self.chain: ChainDef | None = None
+        self._bodies: dict[int, pymunk.Body] = {}
+        self._shapes: dict[int, pymunk.Segment] = {}
+        self._pivot: dict[int, pymunk.PivotJoint] = {}  # joint i joins i-1 and i
+        self._spring: dict[int, pymunk.DampedRotarySpring] = {}
+        self._seg_of_body: dict[int, int] = {}
+        self._wall_bodies: list[pymunk.Body] = []
+        self._wall_of_body: dict[int, int] = {}
+        self._buf = pb.Buffer()
+        self._id_map_dirty = True
+        self._sorted_body_ids = np.zeros(0, dtype=np.uint64)
+        self._sorted_seg_ids = np.zeros(0, dtype=np.int64)
+
+    # -- walls ----------------------------------------------------------------------------
+    def add_wall_polyline(
+        self, points_m: np.ndarray, radius_m: float, friction: float, part_index: int
+    ) -> None:
+        """A static wall part: capsules of ``radius_m`` along the polyline (K, 2) of centres."""
+        body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        shapes = []
+        pts = np.asarray(points_m, dtype=float)
+        for p, q in zip(pts[:-1], pts[1:], strict=True):
+            sh = pymunk.Segment(body, tuple(p), tuple(q), radius_m)
+            sh.friction = friction
+            sh.collision_type = WALL_COLLISION_TYPE
+            sh.filter = pymunk.ShapeFilter(categories=WALL_CATEGORY)
+            shapes.append(sh)
+        self.space.add(body, *shapes)
+        self._wall_bodies.append(body)
+        self._wall_of_body[body.id] = part_index
+
+    def add_wall_disc(
+        self, centre_m: tuple[float, float], radius_m: float, friction: float, part_index: int
+    ) -> None:
+        """A static solid disc wall part (e.g. a cylinder, the inner bend of a duct)."""
+        body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        sh = pymunk.Circle(body, radius_m, centre_m)
+        sh.friction = friction
+        sh.collision_type = WALL_COLLISION_TYPE
+        sh.filter = pymunk.ShapeFilter(categories=WALL_CATEGORY)
+        self.space.add(body, sh)
+        self._wall_bodies.append(body)
+        self._wall_of_body[body.id] = part_index
+
+    def set_wall_pair_friction(self, mu: float, collision_type: int) -> None:
+        """Force the friction of chain-wall contacts to ``mu`` (only needed when the product
+        rule cannot express it, i.e. a frictionless chain against a rough wall)."""
+
+        def pre_solve(arbiter, space, data):
+            arbiter.friction = mu
+
+        self.space.on_collision(collision_type, WALL_COLLISION_TYPE, pre_solve=pre_solve)
+
+    # -- chain ----------------------------------------------------------------------------
+    def set_chain(self, chain: ChainDef) -> None:
+        self.chain = chain
+
+    def add_segment(
+        self,
+        seg_id: int,
+        position_m: tuple[float, float],
+        angle_rad: float,
+        velocity_m_per_s: tuple[float, float],
+        *,
+        kinematic: bool = False,
+    ) -> None:
+        """Add segment ``seg_id``; a kinematic one is driven by :meth:`drive` and collides with
+        nothing until :meth:`release` makes it dynamic."""
+        c = self.chain
+        half = 0.5 * c.segment_length_m
+        if kinematic:
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        else:
+            body = pymunk.Body(c.segment_mass_kg, c.segment_moment_kg_m2)
+        body.position = position_m
+        body.angle = angle_rad
+        body.velocity = velocity_m_per_s
+        sh = pymunk.Segment(body, (-half, 0.0), (half, 0.0), c.radius_m)
+        sh.mass = c.segment_mass_kg
+        sh.friction = c.friction
+        sh.collision_type = c.collision_type
+        sh.filter = _NO_COLLIDE if kinematic else _TOW_FILTER
+        self.space.add(body, sh)
+        self._bodies[seg_id] = body
+        self._shapes[seg_id] = sh
+        self._seg_of_body[body.id] = seg_id
+        self._id_map_dirty = True
+
+    def release(self, seg_id: int) -> None:
+        """Turn a kinematic (fed) segment dynamic and collidable; it keeps its velocity."""
+        body = self._bodies[seg_id]
+        v = body.velocity
+        w = body.angular_velocity
+        body.body_type = pymunk.Body.DYNAMIC
+        body.mass = self.chain.segment_mass_kg
+        body.moment = self.chain.segment_moment_kg_m2
+        body.velocity = v
+        body.angular_velocity = w
+        self._shapes[seg_id].filter = _TOW_FILTER
+
+    def drive(self, seg_id: int, velocity_m_per_s: tuple[float, float], angular_velocity: float):
+        """Set a kinematic segment's velocity for the next step."""
+        b = self._bodies[seg_id]
+        b.velocity = velocity_m_per_s
+        b.angular_velocity = angular_velocity
+
+    def join(self, seg_id: int, rest_angle_rad: float) -> None:
+        """Pin segment ``seg_id`` to ``seg_id - 1`` with a pivot and a bending spring."""
+        c = self.chain
+        half = 0.5 * c.segment_length_m
+        a, b = self._bodies[seg_id - 1], self._bodies[seg_id]
+        pivot = pymunk.PivotJoint(a, b, (half, 0.0), (-half, 0.0))
+        pivot.collide_bodies = False
+        spring = pymunk.DampedRotarySpring(
+            a, b, rest_angle_rad, c.joint_stiffness_N_m_per_rad, c.joint_damping_N_m_s
+        )
+        spring.collide_bodies = False
+        self.space.add(pivot, spring)
+        self._pivot[seg_id] = pivot
+        self._spring[seg_id] = spring
+
+    def remove_segment(self, seg_id: int) -> None:
+        """Remove a segment and the joints to its neighbours."""
+        for j in (seg_id, seg_id + 1):
+            if j in self._pivot:
+                self.space.remove(self._pivot.pop(j), self._spring.pop(j))
+        body = self._bodies.pop(seg_id)
+        self.space.remove(body, self._shapes.pop(seg_id))
+        del self._seg_of_body[body.id]
+        self._id_map_dirty = True
+
+    def n_segments(self) -> int:
+        return len(self._bodies)
+
+    def segment_ids(self) -> list[int]:
+        return sorted(self._bodies)
+
+    def segment_pose(self, seg_id: int) -> tuple[np.ndarray, float]:
+        b = self._bodies[seg_id]
+        return np.array(b.position), float(b.angle)
+
+    def segment_local_to_world(self, seg_id: int, local: tuple[float, float]) -> np.ndarray:
+        return np.array(self._bodies[seg_id].local_to_world(local))
+
+    # -- generic constraints to the world frame ------------------------------------------
+    def add_anchor(self, position_m: tuple[float, float]) -> pymunk.Body:
+        """A kinematic anchor body (for pullers, pins); returned handle is opaque to callers."""
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        body.position = position_m
+        self.space.add(body)
+        return body
+
+    def pin_to_anchor(self, anchor, seg_id: int, local: tuple[float, float]):
+        j = pymunk.PivotJoint(anchor, self._bodies[seg_id], (0.0, 0.0), local)
+        j.collide_bodies = False
+        self.space.add(j)
+        return j
+
+    def rope_to_anchor(self, anchor, seg_id: int, local, length_m: float, max_force_N: float):
+        """A slide joint (rope) of max length ``length_m`` from anchor to a segment point."""
+        j = pymunk.SlideJoint(anchor, self._bodies[seg_id], (0.0, 0.0), local, 0.0, length_m)
+        j.collide_bodies = False
+        j.max_force = max_force_N
+        self.space.add(j)
+        return j
+
+    def set_rope_length(self, handle, length_m: float) -> None:
+        handle.max = length_m
+
+    def remove_constraint(self, handle) -> None:
+        self.space.remove(handle)
+
+    def constraint_force_N(self, handle) -> float:
+        """Magnitude of a constraint's force over the last step."""
+        return float(handle.impulse) / self.substep_dt
+
+    # -- stepping ---------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance one outer step (``substeps`` pymunk steps of dt / substeps)."""
+        h = self.substep_dt
+        for _ in range(self.solver.substeps):
+            self.space.step(h)
+
+    # -- state --------------------------------------------------------------------------------
+    def _refresh_id_map(self) -> None:
+        body_ids = np.fromiter(self._seg_of_body.keys(), dtype=np.uint64)
+        seg_ids = np.fromiter(self._seg_of_body.values(), dtype=np.int64)
+        order = np.argsort(body_ids)
+        self._sorted_body_ids = body_ids[order]
+        self._sorted_seg_ids = seg_ids[order]
+        self._id_map_dirty = False
+
+    def _seg_ids_of(self, body_ids: np.ndarray) -> np.ndarray:
+        """Segment id for each body id (n,); -1 for bodies that are not segments."""
+        if self._id_map_dirty:
+            self._refresh_id_map()
+        idx = np.searchsorted(self._sorted_body_ids, body_ids)
+        idx = np.clip(idx, 0, max(len(self._sorted_body_ids) - 1, 0))
+        out = np.full(len(body_ids), -1, dtype=np.int64)
+        if len(self._sorted_body_ids):
+            hit = self._sorted_body_ids[idx] == body_ids
+            out[hit] = self._sorted_seg_ids[idx[hit]]
+        return out
+
+    def velocities_sum_sq(self) -> tuple[float, float]:
+        """(sum |v|^2, sum omega^2) over every non-static body: the cheap per-step energy."""
+        buf = self._buf
+        buf.clear()
+        fields = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+        pb.get_space_bodies(self.space, fields, buf)
+        layout = pb.get_body_layout(fields)
+        f = np.frombuffer(buf.float_buf(), dtype=np.float64)
+        if f.size == 0:
+            return 0.0, 0.0
+        f = f.reshape(-1, layout.float_stride)
+        v = layout[pb.BodyFields.VELOCITY][0]
+        w = f[:, layout[pb.BodyFields.ANGULAR_VELOCITY][0]]
+        return float(np.dot(f[:, v], f[:, v]) + np.dot(f[:, v + 1], f[:, v + 1])), float(
+            np.dot(w, w)
+        )
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """State of every segment, sorted by id: seg_id (n,), position_m (n, 2), angle_rad (n,),
+        velocity_m_per_s (n, 2), angular_velocity (n,)."""
+        buf = self._buf
+        buf.clear()
+        fields = (
+            pb.BodyFields.BODY_ID
+            | pb.BodyFields.POSITION
+            | pb.BodyFields.ANGLE
+            | pb.BodyFields.VELOCITY
+            | pb.BodyFields.ANGULAR_VELOCITY
+        )
+        pb.get_space_bodies(self.space, fields, buf)
+        layout = pb.get_body_layout(fields)
+        fl = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, layout.float_stride)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uint64).copy()
+        seg = self._seg_ids_of(ids)
+        keep = seg >= 0
+        order = np.argsort(seg[keep], kind="stable")
+        rows = fl[keep][order]
+
+        def cols(field, width):
+            off = layout[field][0]
+            return rows[:, off : off + width]
+
+        return {
+            "seg_id": seg[keep][order],
+            "position_m": cols(pb.BodyFields.POSITION, 2).copy(),
+            "angle_rad": cols(pb.BodyFields.ANGLE, 1)[:, 0].copy(),
+            "velocity_m_per_s": cols(pb.BodyFields.VELOCITY, 2).copy(),
+            "angular_velocity": cols(pb.BodyFields.ANGULAR_VELOCITY, 1)[:, 0].copy(),
+        }
+
+    def contacts(self) -> dict[str, np.ndarray]:
+        """Touching contacts of the last step: a, b (C,) (segment id, or -1 - wall part),
+        point_m (C, 2), normal (C, 2) from a to b, force_N (C, 2) on b, depth_m (C,) overlap
+        (positive = penetration, the deepest of the pair's contact points)."""
+        buf = self._buf
+        buf.clear()
+        F = pb.ArbiterFields
+        fields = (
+            F.BODY_A_ID
+            | F.BODY_B_ID
+            | F.TOTAL_IMPULSE
+            | F.NORMAL
+            | F.CONTACT_COUNT
+            | F.POINT_A_1
+            | F.DISTANCE_1
+            | F.DISTANCE_2
+        )
+        pb.get_space_arbiters(self.space, fields, buf)
+        layout = pb.get_arbiter_layout(fields)
+        ints = np.frombuffer(buf.int_buf(), dtype=np.uint64).reshape(-1, layout.int_stride)
+        fl = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, layout.float_stride)
+
+        def icol(field):
+            return ints[:, layout[field][0]]
+
+        def fcols(field, width):
+            off = layout[field][0]
+            return fl[:, off : off + width]
+
+        count = icol(F.CONTACT_COUNT).astype(np.int64)
+        live = count > 0
+        a_body = icol(F.BODY_A_ID)[live]
+        b_body = icol(F.BODY_B_ID)[live]
+        d1 = fcols(F.DISTANCE_1, 1)[live, 0]
+        d2 = np.where(count[live] > 1, fcols(F.DISTANCE_2, 1)[live, 0], np.inf)
+        depth = -np.minimum(d1, d2)
+        return {
+            "a": self._ids_with_walls(a_body),
+            "b": self._ids_with_walls(b_body),
+            "point_m": fcols(F.POINT_A_1, 2)[live].copy(),
+            "normal": fcols(F.NORMAL, 2)[live].copy(),
+            "force_N": fcols(F.TOTAL_IMPULSE, 2)[live] / self.substep_dt,
+            "depth_m": depth,
+        }
+
+    def _ids_with_walls(self, body_ids: np.ndarray) -> np.ndarray:
+        out = self._seg_ids_of(body_ids)
+        for bid, part in self._wall_of_body.items():
+            out[body_ids == bid] = -1 - part
+        return out

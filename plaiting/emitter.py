@@ -1,0 +1,54 @@
+"""The plaiting arm: where the feed point is at each moment.
+
+The arm lays tow back and forth across the inlet. Its feed point moves on a triangle wave
+between ``x_lo`` and ``x_hi`` — the duct width less a clearance of one tow thickness plus the
+crimp amplitude at each wall, so the fed tow never starts inside a wall — covering the sweep
+distance ``2 (x_hi - x_lo)`` (about 2 w) once per period ``t_p`` at constant speed
+``2 (x_hi - x_lo) / t_p``. Its height is the top of the inlet walls plus the drop height.
+The start phase (fraction of a period) comes from the seed. With the arm disabled the feed
+point stays over the inlet centre and the tow falls freely.
+
+The tow leaves the feed point straight down at the feed speed U; see :mod:`dem.feeder`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ArmPath:
+    """Feed-point path: x_lo, x_hi (m), height y_m (m), period_s, phase (0-1), enabled."""
+
+    x_lo_m: float
+    x_hi_m: float
+    y_m: float
+    period_s: float
+    phase: float
+    enabled: bool = True
+
+    @property
+    def centre_m(self) -> float:
+        return 0.5 * (self.x_lo_m + self.x_hi_m)
+
+    @property
+    def tip_speed_m_per_s(self) -> float:
+        """Sweep speed along the wave, 0 when the arm is off."""
+        if not self.enabled:
+            return 0.0
+        return 2.0 * (self.x_hi_m - self.x_lo_m) / self.period_s
+
+    def x(self, time_s: float) -> float:
+        """Feed-point x at ``time_s``: x_lo at phase 0, x_hi at phase 1/2."""
+        if not self.enabled:
+            return self.centre_m
+        u = (time_s / self.period_s + self.phase) % 1.0
+        return self.x_lo_m + (self.x_hi_m - self.x_lo_m) * (1.0 - abs(2.0 * u - 1.0))
+
+    def __call__(self, time_s: float) -> tuple[float, float]:
+        return (self.x(time_s), self.y_m)
+
+    def sweep_index(self, time_s: float) -> int:
+        """Which half-period (one pass across the duct) ``time_s`` falls in."""
+        return int(math.floor(2.0 * (time_s / self.period_s + self.phase)))

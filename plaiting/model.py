@@ -1,0 +1,209 @@
+"""Compile a validated scenario into an immutable Model: every derived number, computed once.
+
+The scenario says what the user chose; the model says what that means for the simulator:
+segment mass and moment, joint stiffness, pymunk friction values (pymunk multiplies the two
+shapes' values, so the physical pair values are converted here), the wall thickness that the
+fastest tow cannot cross in one step, the arm path, the nip position, the solver settings.
+It also refuses, up front, scenarios that cannot be stable (:func:`stability_limits`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dem.chain import ChainDef, Crimp, shape_friction_pair
+from dem.world import SolverDef
+from plaiting.emitter import ArmPath
+from plaiting.errors import InputError
+from plaiting.geometry import JBoxGeometry
+from plaiting.scenario import ScenarioDef
+
+G = 9.81
+
+
+@dataclass(frozen=True)
+class PullerModel:
+    nip_m: tuple[float, float]
+    speed_m_per_s: float
+    start_height_m: float
+    max_force_N: float
+    min_segments: int
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything a J-box run needs, derived once from a ScenarioDef."""
+
+    scenario: ScenarioDef
+    geometry: JBoxGeometry | None
+    chain: ChainDef | None
+    crimp: Crimp | None
+    arm: ArmPath | None
+    feed_speed_m_per_s: float
+    jitter_m_per_s: float
+    puller: PullerModel | None
+    solver: SolverDef
+    wall_shape_friction: float
+    wall_pair_friction_override: float | None
+    max_speed_m_per_s: float
+    frame_every_steps: int
+    n_steps: int
+    feed_steps: int
+
+
+def _max_speed(scn: ScenarioDef) -> float:
+    """Fastest the tow can move: feed speed plus free fall over the box's full height."""
+    u = scn.emitter.speed_m_per_min / 60.0 if scn.emitter else 0.0
+    j = scn.jbox
+    fall = 0.0
+    if j is not None:
+        drop = scn.emitter.drop_height_m if scn.emitter else 0.0
+        fall = j.inlet_height_m + drop + j.inner_radius_m + j.width_m
+    return math.sqrt(u * u + 2 * G * fall)
+
+
+def stability_limits(scn: ScenarioDef) -> dict[str, float]:
+    """Up-front limits on the pymunk step h = dt / substeps (s).
+
+    tunnel_h_s: two tow capsules moving apart at the fastest speed pass through each other
+        when one step carries them further than the sum of their radii (the thickness);
+        walls are made thicker than that, see compile.
+    spring_h_s: an explicit bending spring of stiffness k between segments of moment I is
+        stable while k h^2 (1/I_a + 1/I_b) < 1, i.e. h < sqrt(I / (2 k)).
+    """
+    t = scn.tow
+    out = {}
+    if t is None:
+        return out
+    chain = _chain(scn)
+    v = _max_speed(scn)
+    out["tunnel_h_s"] = t.thickness_m / v if v > 0 else math.inf
+    k = chain.joint_stiffness_N_m_per_rad
+    out["spring_h_s"] = math.sqrt(chain.segment_moment_kg_m2 / (2 * k)) if k > 0 else math.inf
+    return out
+
+
+def _chain(scn: ScenarioDef) -> ChainDef:
+    t = scn.tow
+    wall_mu = scn.jbox.wall_friction if scn.jbox else 0.0
+    f_tow, _ = shape_friction_pair(t.friction, wall_mu)
+    return ChainDef(
+        segment_length_m=t.segment_length_m,
+        radius_m=0.5 * t.thickness_m,
+        linear_density_kg_per_m=t.linear_density_kg_per_m,
+        bending_stiffness_N_m2=t.bending_stiffness,
+        bending_damping_ratio=t.bending_damping_ratio,
+        friction=f_tow,
+    )
+
+
+def compile_model(scn: ScenarioDef) -> Model:
+    """Derive the Model; raises InputError for a scenario that cannot be stable."""
+    s = scn.solver
+    h = s.dt_s / s.substeps
+    limits = stability_limits(scn)
+    for name, key in (("tunnel_h_s", "tunnelling"), ("spring_h_s", "bending spring")):
+        lim = limits.get(name, math.inf)
+        if h > lim:
+            need = math.ceil(s.dt_s / lim)
+            raise InputError(
+                f"solver step too long for the {key} limit: dt_s/substeps = {h:.3g} s > "
+                f"{lim:.3g} s",
+                "solver.dt_s, solver.substeps",
+                f"use solver.substeps >= {need} or solver.dt_s <= {lim:.3g}",
+            )
+    rng = np.random.default_rng(scn.run.seed)
+    arm_phase, crimp_phase = rng.random(2)
+
+    geometry = chain = crimp = arm = puller = None
+    wall_f = 0.5
+    wall_override = None
+    v_max = _max_speed(scn)
+    if scn.tow is not None:
+        t = scn.tow
+        chain = _chain(scn)
+        crimp = Crimp(t.segment_length_m, t.crimp_wavelength_m, t.crimp_amplitude_m,
+                      2 * math.pi * crimp_phase)
+    if scn.jbox is not None:
+        j = scn.jbox
+        thick = scn.tow.thickness_m if scn.tow else 0.005
+        # walls: thicker than the fastest tow moves in one step, and than the tow itself
+        radius = j.wall_thickness_m / 2 if j.wall_thickness_m else max(2 * v_max * h, thick)
+        if radius > j.inner_radius_m:
+            raise InputError(
+                f"wall thickness {2 * radius:.3g} m exceeds the bend's inner diameter",
+                "jbox.wall_thickness_m, jbox.inner_radius_m",
+                "use a thinner wall or a larger inner radius",
+            )
+        geometry = JBoxGeometry(
+            width_m=j.width_m,
+            inner_radius_m=j.inner_radius_m,
+            inlet_height_m=j.inlet_height_m,
+            outlet_height_m=j.outlet_height_m,
+            depth_m=j.depth_m if j.depth_m else 2.0 * j.width_m,
+            wall_radius_m=radius,
+        )
+        if scn.tow is not None:
+            _, wf = shape_friction_pair(scn.tow.friction, j.wall_friction)
+            if wf is None:
+                wall_override = j.wall_friction
+                wall_f = 0.0
+            else:
+                wall_f = wf
+    if scn.emitter is not None:
+        e = scn.emitter
+        if geometry is not None:
+            clear = scn.tow.thickness_m + scn.tow.crimp_amplitude_m
+            x_lo, x_hi = -geometry.b + clear, -geometry.a - clear
+            y = geometry.inlet_height_m + e.drop_height_m
+        else:
+            x_lo, x_hi, y = -0.5, 0.5, e.drop_height_m
+        arm = ArmPath(x_lo, x_hi, y, e.period_s, float(arm_phase), e.enabled)
+    if scn.puller is not None and scn.puller.enabled and geometry is not None:
+        p = scn.puller
+        lam = scn.tow.linear_density_kg_per_m if scn.tow else 0.3
+        thick = scn.tow.thickness_m if scn.tow else 0.005
+        box_mass = geometry.area_m2() * lam / thick
+        ell = scn.tow.segment_length_m if scn.tow else 0.01
+        puller = PullerModel(
+            nip_m=(0.5 * (geometry.a + geometry.b), geometry.outlet_height_m + p.nip_height_m),
+            speed_m_per_s=p.speed_m_per_min / 60.0,
+            start_height_m=p.start_outlet_height_m,
+            max_force_N=p.max_force_N if p.max_force_N else 20.0 * box_mass * G,
+            min_segments=max(1, math.ceil(geometry.width_m / ell)),
+        )
+    solver = SolverDef(
+        dt_s=s.dt_s,
+        substeps=s.substeps,
+        iterations=s.iterations,
+        collision_slop_m=s.collision_slop_fraction * (scn.tow.thickness_m if scn.tow else 0.005),
+        collision_bias=s.collision_bias,
+        spatial_hash_cell_m=(2 * scn.tow.segment_length_m if scn.tow else 0.02)
+        if s.broad_phase == "spatial_hash"
+        else 0.0,
+        spatial_hash_count=20000,
+        damping=s.damping,
+    )
+    run = scn.run
+    n_steps = int(round(run.sim_time_s / s.dt_s))
+    feed_time = run.feed_time_s if run.feed_time_s is not None else run.sim_time_s
+    return Model(
+        scenario=scn,
+        geometry=geometry,
+        chain=chain,
+        crimp=crimp,
+        arm=arm,
+        feed_speed_m_per_s=scn.emitter.speed_m_per_min / 60.0 if scn.emitter else 0.0,
+        jitter_m_per_s=scn.emitter.jitter_m_per_s if scn.emitter else 0.0,
+        puller=puller,
+        solver=solver,
+        wall_shape_friction=wall_f,
+        wall_pair_friction_override=wall_override,
+        max_speed_m_per_s=v_max,
+        frame_every_steps=max(1, int(round(run.frame_interval_s / s.dt_s))),
+        n_steps=n_steps,
+        feed_steps=int(round(feed_time / s.dt_s)),
+    )

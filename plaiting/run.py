@@ -1,0 +1,228 @@
+"""The run loop: fixed steps, updaters between them, writers on triggers, guards throughout.
+
+One outer step of ``dt``: the arm feeds (releases segments, drives the nozzle), the puller
+shortens its rope and removes what reached the nip, the world advances ``substeps`` pymunk
+steps, and the per-step scalars are buffered. Every ``frame_interval_s`` a frame is taken
+(poses via pymunk.batch, contacts when asked for or for the overlap guard), the guards check
+it, the run file gets the frame, the tow records and the buffered series, and is flushed.
+Ctrl-C or SIGTERM ends the run cleanly: the file is closed as 'interrupted' under its final
+name. A tripped guard closes it as 'failed', keeping every frame written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+
+import h5py
+import numpy as np
+import pymunk
+
+from dem.chain import joint_gaps
+from dem.guards import GuardState, StabilityError
+from dem.io.runfile import SERIES_NAMES, RunFileWriter, WallPolyline
+from plaiting.geometry import WALL_PARTS
+from plaiting.model import G, Model
+from plaiting.scenario import to_toml
+from plaiting.scene import Scene, build_scene
+
+PULLER_CHECK_S = 0.1  # how often the puller looks at the outlet column before it starts
+
+
+@dataclass
+class RunResult:
+    path: str
+    status: str
+    steps: int
+    sim_time_s: float
+    wall_s: float
+    stop_reason: str = ""
+
+
+def _versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        jbox_v = version("jbox")
+    except PackageNotFoundError:
+        jbox_v = "unknown"
+    return {
+        "jbox": jbox_v,
+        "pymunk": pymunk.version,
+        "numpy": np.__version__,
+        "h5py": h5py.__version__,
+        "python": platform.python_version(),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def _frame_stats(scene: Scene, snap: dict) -> tuple[dict, dict, int]:
+    """Solver health of one frame and the contacts; returns (stats, contacts, escaped)."""
+    m = scene.model
+    w = scene.world
+    ell = m.chain.segment_length_m
+    gaps = joint_gaps(snap["seg_id"], snap["position_m"], snap["angle_rad"], ell)
+    con = w.contacts()
+    depth = np.maximum(con["depth_m"], 0.0)
+    escaped = 0
+    if m.geometry is not None and len(snap["seg_id"]):
+        escaped = int(np.count_nonzero(m.geometry.region_of(snap["position_m"]) < 0))
+    stats = {
+        "joint_gap_max_m": float(gaps.max()) if gaps.size else 0.0,
+        "overlap_p99_m": float(np.quantile(depth, 0.99)) if depth.size else 0.0,
+        "overlap_max_m": float(depth.max()) if depth.size else 0.0,
+        "n_contacts": float(depth.size),
+    }
+    return stats, con, escaped
+
+
+def execute(
+    model: Model,
+    out_path: str,
+    *,
+    progress: bool = False,
+    recorder=None,
+) -> RunResult:
+    """Run ``model`` to ``out_path`` (written as ``out_path.partial`` until closed)."""
+    scn = model.scenario
+    scene = build_scene(model)
+    world, feeder, puller = scene.world, scene.feeder, scene.puller
+    chain = model.chain
+    dt = model.solver.dt_s
+    walls = [WallPolyline(p, i, scene.walls_face[p]) for i, p in enumerate(WALL_PARTS)
+             if p in scene.walls_face]
+    writer = RunFileWriter(
+        out_path,
+        scenario_toml=to_toml(scn),
+        seed=scn.run.seed,
+        versions=_versions(),
+        geometry_attrs=model.geometry.attrs() if model.geometry else {},
+        walls=walls,
+        tow_attrs={
+            "segment_length_m": chain.segment_length_m,
+            "thickness_m": 2 * chain.radius_m,
+            "segment_mass_kg": chain.segment_mass_kg,
+            "linear_density_kg_per_m": chain.linear_density_kg_per_m,
+            "bending_stiffness": chain.bending_stiffness_N_m2,
+        },
+        with_contacts=scn.outputs.contacts,
+    )
+    guards = GuardState()
+    series = {k: [] for k in SERIES_NAMES}
+    m_seg, i_seg = chain.segment_mass_kg, chain.segment_moment_kg_m2
+    v_src = model.max_speed_m_per_s + 3 * model.jitter_m_per_s
+    v_src2 = v_src**2 + (model.puller.speed_m_per_s**2 if model.puller else 0.0)
+    check_every = max(1, int(round(PULLER_CHECK_S / dt)))
+    frame_every = model.frame_every_steps
+    n_steps = model.n_steps
+    status, reason = "complete", ""
+    step = 0
+    t_wall0 = time.perf_counter()
+    bar = _progress_bar(scn.run.sim_time_s) if progress else None
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        while step < n_steps:
+            t = step * dt
+            if feeder is not None:
+                if step >= model.feed_steps and not feeder.stopped:
+                    feeder.stop()
+                feeder.update(t, dt)
+            pulled_now = []
+            if puller is not None:
+                if puller.started_at is None and step % check_every == 0 and step > 0:
+                    puller.maybe_start(t, world.snapshot())
+                puller.blocked_by = feeder.current if feeder is not None else None
+                pulled_now = puller.update(t, dt)
+                for k in pulled_now:
+                    scene.record.pulled_time_s[k] = t
+            world.step()
+            step += 1
+            sv2, sw2 = world.velocities_sum_sq()
+            ke = 0.5 * m_seg * sv2 + 0.5 * i_seg * sw2
+            n_seg = world.n_segments()
+            guards.check_step(step, ke, 0.5 * m_seg * n_seg * v_src2 + 1e-12)
+            emitted = feeder.released * chain.segment_length_m if feeder else 0.0
+            pulled = len(puller.pulled) * chain.segment_length_m if puller else 0.0
+            series["time_s"].append(step * dt)
+            series["n_segments"].append(n_seg)
+            series["arm_x_m"].append(model.arm.x(step * dt) if model.arm else math.nan)
+            series["kinetic_energy_J"].append(ke)
+            series["pull_force_N"].append(puller.force_N() if puller else 0.0)
+            series["emitted_m"].append(emitted)
+            series["pulled_m"].append(pulled)
+            if step % frame_every == 0 or step == n_steps:
+                _write_frame(scene, writer, guards, series, step, recorder)
+                if bar is not None:
+                    bar.update(step * dt - bar.n)
+                    bar.set_postfix_str(f"{step / (time.perf_counter() - t_wall0):.0f} steps/s")
+    except KeyboardInterrupt:
+        status, reason = "interrupted", f"interrupted at step {step}"
+    except StabilityError as exc:
+        status, reason = "failed", exc.line()
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        if bar is not None:
+            bar.close()
+        wall = time.perf_counter() - t_wall0
+        if series["time_s"]:
+            writer.append_series(series)
+        writer.write_tow(**scene.record.arrays(chain.segment_length_m, model.crimp))
+        writer.f.attrs["guards"] = json.dumps(guards.summary())
+        writer.f.attrs["wall_s"] = wall
+        writer.f.attrs["steps"] = step
+        if recorder is not None:
+            recorder.close()
+        writer.close(status, reason)
+    return RunResult(out_path, status, step, step * dt, wall, reason)
+
+
+def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series: dict,
+                 step: int, recorder) -> None:
+    m = scene.model
+    snap = scene.world.snapshot()
+    stats, con, escaped = _frame_stats(scene, snap)
+    ell = m.chain.segment_length_m
+    thick = 2 * m.chain.radius_m
+    t = step * m.solver.dt_s
+    contacts = None
+    if m.scenario.outputs.contacts:
+        contacts = {k: con[k] for k in ("a", "b", "point_m", "normal", "force_N")}
+    writer.write_frame(t, step, snap["seg_id"], snap["position_m"], snap["angle_rad"],
+                       snap["velocity_m_per_s"], stats, contacts)
+    writer.write_tow(**scene.record.arrays(ell, m.crimp))
+    writer.append_series(series)
+    for v in series.values():
+        v.clear()
+    writer.f.attrs["guards"] = json.dumps(guards.summary())
+    writer.flush()
+    if recorder is not None:
+        recorder.log_frame(t, step, snap, scene)
+    guards.check_frame(step, stats["joint_gap_max_m"] / ell, stats["overlap_max_m"] / thick,
+                       stats["overlap_p99_m"] / thick, escaped)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _progress_bar(total_s: float):
+    from tqdm import tqdm
+
+    return tqdm(total=total_s, unit="s", desc="sim time", file=sys.stderr,
+                bar_format="{desc}: {n:.1f}/{total:.1f} s |{bar}| {elapsed}<{remaining} "
+                           "{postfix}")
+
+
+def run_scenario(model: Model, out_path: str, **kw) -> RunResult:
+    """Public entry point (the CLI and sweeps call this)."""
+    return execute(model, out_path, **kw)
+
+
+__all__ = ["RunResult", "run_scenario", "execute", "G"]

@@ -1,0 +1,296 @@
+"""Scenario files: TOML in, a frozen, validated ScenarioDef out.
+
+A scenario declares the parts of a scene, one TOML section each; a scene builds only the
+sections present (``[jbox]``, ``[tow]``, ``[emitter]``, ``[puller]``; validation scenes add
+their own, see :mod:`plaiting.validation`). ``[solver]``, ``[run]`` and ``[outputs]`` always
+exist, with the defaults below. Every field states its unit, its default and why; ranges are
+the plant's (from the study-group report) widened for scaled model boxes.
+
+Validation happens once, at load time, for the file and any ``--set section.key=value``
+overrides alike: wrong types, values out of range, unknown keys (with the nearest valid name)
+and impossible combinations (a tow thicker than the duct) become one-line
+:class:`~plaiting.errors.InputError`\\ s. Friction values are the physical mu of a pair.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from plaiting.errors import InputError, nearest
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class JBoxDef(_Section):
+    """J-box geometry: origin at the bend centre, inlet on the left (x < 0), outlet right."""
+
+    width_m: float = Field(0.2, gt=0, le=2.0, description="duct width w (plant 0.3-1.0 m)")
+    inlet_height_m: float = Field(0.6, gt=0, le=8.0, description="inlet duct height h above "
+                                  "the bend centre (plant 1-4 m)")
+    inner_radius_m: float = Field(0.08, gt=0, le=2.0, description="bend inner radius a "
+                                  "(plant 0.1-0.4 m); outer radius b = a + w")
+    outlet_height_m: float = Field(0.4, gt=0, le=8.0, description="outlet duct height above "
+                                   "the bend centre")
+    wall_friction: float = Field(0.3, ge=0, le=2.0, description="tow-wall friction mu")
+    depth_m: float | None = Field(None, gt=0, le=4.0, description="box depth c = tow web "
+                                  "width, for bulk density; default 2 w (the plant's c:w)")
+    wall_thickness_m: float | None = Field(None, gt=0, le=0.5, description="wall thickness; "
+                                           "default: thick enough that the fastest tow cannot "
+                                           "cross it in one step (see plaiting.model)")
+
+
+class TowDef(_Section):
+    """The tow as a crimped chain (see dem.chain)."""
+
+    segment_length_m: float = Field(0.01, gt=0, le=0.2, description="chain segment length l")
+    thickness_m: float = Field(0.004, gt=0, le=0.05, description="capsule diameter: the "
+                               "compressed tow thickness (plant web about 5 mm)")
+    crimp_wavelength_m: float = Field(0.04, gt=0, le=0.5, description="crimp wavelength "
+                                      "(plant 1-10 cm); at least 4 segments long")
+    crimp_amplitude_m: float = Field(0.004, ge=0, le=0.1, description="crimp amplitude; the "
+                                     "loose tow's bulk comes from it")
+    bending_stiffness: float = Field(2e-4, ge=0, le=10.0, description="bending stiffness B "
+                                     "in N m^2 (sets the gravito-bending length)")
+    linear_density_kg_per_m: float = Field(0.33, gt=0, le=5.0, description="wet tow mass per "
+                                           "metre (plant: 0.12 kg/m dry x 2.8 at 180 % moisture)")
+    friction: float = Field(0.5, ge=0, le=2.0, description="tow-tow friction mu")
+    bending_damping_ratio: float = Field(0.5, ge=0, le=10.0, description="joint damping as a "
+                                         "fraction of critical")
+
+
+class EmitterDef(_Section):
+    """The plaiting arm: a feed point sweeping 2 w per period across the inlet."""
+
+    enabled: bool = Field(True, description="false: the tow falls from a fixed point above "
+                          "the inlet centre")
+    speed_m_per_min: float = Field(30.0, gt=0, le=200.0, description="feed speed U "
+                                   "(plant 10-100 m/min)")
+    period_s: float = Field(6.0, gt=0, le=120.0, description="full arm cycle t_p (plant 9.1 s)")
+    drop_height_m: float = Field(0.05, ge=0, le=4.0, description="height of the feed point "
+                                 "above the top of the inlet walls")
+    jitter_m_per_s: float = Field(0.02, ge=0, le=5.0, description="std of the lateral speed "
+                                  "given to each segment at release (tow flutter; with the arm "
+                                  "phase, what the seed changes)")
+
+
+class PullerDef(_Section):
+    """The pull-off nip above the outlet bed."""
+
+    enabled: bool = Field(True, description="false: nothing is pulled off")
+    speed_m_per_min: float = Field(30.0, gt=0, le=200.0, description="nip speed V")
+    start_outlet_height_m: float = Field(0.15, ge=0, le=8.0, description="outlet column "
+                                         "height (above the bend centre) that starts pull-off")
+    nip_height_m: float = Field(0.1, gt=0, le=4.0, description="nip height above the top of "
+                                "the outlet walls")
+    max_force_N: float | None = Field(None, gt=0, description="most the nip pulls with before "
+                                      "the tow slips in it; default 20 x the weight of tow "
+                                      "the box holds")
+
+
+class SolverSettings(_Section):
+    """Time stepping and pymunk solver settings (see PHYSICS.md for what they cost)."""
+
+    dt_s: float = Field(1e-3, gt=0, le=0.01, description="outer step: updaters and series "
+                        "run once per step")
+    substeps: int = Field(1, ge=1, le=64, description="pymunk steps per outer step")
+    iterations: int = Field(10, ge=1, le=1000, description="solver iterations per pymunk step")
+    collision_slop_fraction: float = Field(0.02, ge=0, le=0.5, description="allowed overlap "
+                                           "as a fraction of the tow thickness")
+    collision_bias: float = Field(0.0017970102999999944, gt=0, lt=1, description="overlap "
+                                  "left after 1 s (pymunk default 0.9^60)")
+    broad_phase: Literal["spatial_hash", "bbtree"] = Field("spatial_hash", description="the "
+                                                            "hash is many times faster on "
+                                                            "packed piles")
+    damping: float = Field(1.0, gt=0, le=1.0, description="velocity kept per second "
+                           "(1 = no global damping)")
+
+
+class RunDef(_Section):
+    """How long, which seed, how often to write a frame."""
+
+    sim_time_s: float = Field(60.0, gt=0, le=1e5, description="simulated time")
+    seed: int = Field(1, ge=0, description="random seed: arm start phase, crimp phase, jitter")
+    frame_interval_s: float = Field(0.5, gt=0, description="time between written frames")
+    feed_time_s: float | None = Field(None, gt=0, description="stop feeding after this "
+                                      "time; default: feed for the whole run")
+
+
+class OutputsDef(_Section):
+    """Optional outputs; each costs only when on."""
+
+    contacts: bool = Field(False, description="write per-frame contacts (for stress)")
+
+
+class ScenarioDef(_Section):
+    """A whole scenario: the parts present, plus solver, run and outputs."""
+
+    jbox: JBoxDef | None = None
+    tow: TowDef | None = None
+    emitter: EmitterDef | None = None
+    puller: PullerDef | None = None
+    solver: SolverSettings = SolverSettings()
+    run: RunDef = RunDef()
+    outputs: OutputsDef = OutputsDef()
+    # validation scenes (plaiting.validation) keep their own sections as plain tables
+    capstan: dict[str, Any] | None = None
+    hanging_chain: dict[str, Any] | None = None
+    janssen: dict[str, Any] | None = None
+    laying: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        t, j = self.tow, self.jbox
+        if self.emitter is not None and (t is None):
+            raise ValueError("tow|an [emitter] needs a [tow] section|add a [tow] section")
+        if self.puller is not None and j is None:
+            raise ValueError("puller|a [puller] needs a [jbox] section|add a [jbox] section")
+        if t is not None:
+            if t.crimp_amplitude_m > 0 and t.crimp_wavelength_m < 4 * t.segment_length_m:
+                raise ValueError(
+                    f"tow.crimp_wavelength_m|{t.crimp_wavelength_m} is under 4 segment "
+                    f"lengths ({4 * t.segment_length_m:g} m)|use a longer wavelength or "
+                    "shorter tow.segment_length_m"
+                )
+            if t.thickness_m > t.segment_length_m:
+                raise ValueError(
+                    f"tow.thickness_m|{t.thickness_m} exceeds tow.segment_length_m "
+                    f"{t.segment_length_m}|use segments at least as long as the tow is thick"
+                )
+        if t is not None and j is not None:
+            if t.thickness_m >= j.width_m / 4:
+                raise ValueError(
+                    f"tow.thickness_m|{t.thickness_m} m is not small against jbox.width_m "
+                    f"{j.width_m} m|use a tow under a quarter of the duct width"
+                )
+            if self.puller is not None and self.puller.start_outlet_height_m > j.outlet_height_m:
+                raise ValueError(
+                    f"puller.start_outlet_height_m|{self.puller.start_outlet_height_m} is above "
+                    f"the outlet walls ({j.outlet_height_m} m)|use at most jbox.outlet_height_m"
+                )
+        return self
+
+
+SECTIONS: dict[str, type[_Section]] = {
+    "jbox": JBoxDef,
+    "tow": TowDef,
+    "emitter": EmitterDef,
+    "puller": PullerDef,
+    "solver": SolverSettings,
+    "run": RunDef,
+    "outputs": OutputsDef,
+}
+FREE_SECTIONS = ("capstan", "hanging_chain", "janssen", "laying")
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(raw: dict, overrides: list[str], where: str = "--set") -> dict:
+    """Apply ``section.key=value`` overrides (value parsed as TOML, else a string)."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    for item in overrides:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise InputError(
+                f"malformed override '{item}'", where, "write it as section.key=value"
+            )
+        key, value = item.split("=", 1)
+        section, name = key.strip().split(".", 1)
+        valid = list(SECTIONS) + list(FREE_SECTIONS)
+        if section not in valid:
+            raise InputError(f"unknown section '{section}'", where, nearest(section, valid))
+        out.setdefault(section, {})[name] = _parse_value(value.strip())
+    return out
+
+
+def _error_from_pydantic(err: ValidationError, where: str, raw: dict) -> InputError:
+    e = err.errors()[0]
+    loc = [str(p) for p in e["loc"]]
+    if e["type"] == "value_error":
+        msg = str(e.get("ctx", {}).get("error", e["msg"]))
+        parts = msg.split("|")
+        if len(parts) == 3:
+            return InputError(f"invalid {parts[0]}: {parts[1]}", where, parts[2])
+        return InputError(msg, where, "fix the scenario")
+    key = ".".join(loc)
+    if e["type"] == "extra_forbidden":
+        if len(loc) == 1:
+            cands = list(SECTIONS) + list(FREE_SECTIONS)
+        else:
+            model = SECTIONS.get(loc[0])
+            cands = list(model.model_fields) if model else []
+        return InputError(f"unknown key '{key}'", where, nearest(loc[-1], cands))
+    value = raw
+    for p in loc:
+        value = value.get(p) if isinstance(value, dict) else None
+    model = SECTIONS.get(loc[0])
+    desc = ""
+    if model is not None and len(loc) > 1 and loc[1] in model.model_fields:
+        desc = model.model_fields[loc[1]].description or ""
+    fix = e["msg"].lower()
+    if desc:
+        fix += f" ({loc[-1]}: {desc})"
+    return InputError(f"invalid value for {key} = {value!r}", where, fix)
+
+
+def validate(raw: dict, where: str) -> ScenarioDef:
+    try:
+        return ScenarioDef.model_validate(raw)
+    except ValidationError as err:
+        raise _error_from_pydantic(err, where, raw) from None
+
+
+def load(path: str | Path, overrides: list[str] | None = None) -> ScenarioDef:
+    """Read, override and validate a scenario file; raises InputError on any problem."""
+    p = Path(path)
+    where = str(p)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise InputError("scenario file not found", where, "check the path") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read scenario file ({exc.__class__.__name__})", where,
+                         "check the file is readable TOML text") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {exc}", where, "fix the TOML syntax") from None
+    raw = apply_overrides(raw, overrides or [], where=f"{where}, --set")
+    return validate(raw, where)
+
+
+def to_toml(scn: ScenarioDef) -> str:
+    """The validated scenario, every default filled in, as TOML text (stored in outputs)."""
+    lines = []
+    data = scn.model_dump()
+    for section, values in data.items():
+        if values is None:
+            continue
+        lines.append(f"[{section}]")
+        for k, v in values.items():
+            if v is None:
+                continue  # absent optional value: derived at compile time
+            lines.append(f"{k} = {_toml_value(v)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v)} to TOML")

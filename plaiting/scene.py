@@ -1,0 +1,100 @@
+"""Build a J-box scene from a Model: only the parts the scenario declares.
+
+A scene is the world plus its updaters. Walls come from ``[jbox]``, the chain and its feed
+from ``[tow]`` + ``[emitter]``, the nip from ``[puller]``. The scene also keeps the
+per-segment records (laid time, arc length, pulled time, rest angle) as growing arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dem.feeder import ChainFeeder
+from dem.world import World
+from plaiting.geometry import WALL_PARTS
+from plaiting.model import Model
+from plaiting.puller import Puller
+
+
+@dataclass
+class TowRecord:
+    """Per-segment records, index = segment id (growing lists, turned into arrays on write)."""
+
+    laid_time_s: list[float] = field(default_factory=list)
+    pulled_time_s: list[float] = field(default_factory=list)
+
+    def arrays(self, segment_length_m: float, crimp) -> dict[str, np.ndarray]:
+        n = len(self.laid_time_s)
+        ids = np.arange(n)
+        return {
+            "laid_time_s": np.asarray(self.laid_time_s, dtype=float),
+            "arc_length_m": (ids + 0.5) * segment_length_m,
+            "pulled_time_s": np.asarray(self.pulled_time_s, dtype=float),
+            "rest_angle_rad": crimp.rest_angles(ids) if crimp else np.zeros(n),
+        }
+
+
+@dataclass
+class Scene:
+    model: Model
+    world: World
+    feeder: ChainFeeder | None
+    puller: Puller | None
+    record: TowRecord
+    walls_face: dict[str, np.ndarray]
+
+
+def build_scene(model: Model) -> Scene:
+    world = World(model.solver)
+    faces: dict[str, np.ndarray] = {}
+    g = model.geometry
+    thick = model.chain.radius_m * 2 if model.chain else 0.005
+    if g is not None:
+        faces = g.faces(thick)
+        centres = g.capsule_centres(thick)
+        for index, part in enumerate(WALL_PARTS):
+            if part == "bend_inner":
+                world.add_wall_disc((0.0, 0.0), g.a, model.wall_shape_friction, index)
+            else:
+                world.add_wall_polyline(
+                    centres[part], g.wall_radius_m, model.wall_shape_friction, index
+                )
+    record = TowRecord()
+    feeder = None
+    if model.chain is not None:
+        world.set_chain(model.chain)
+        if model.wall_pair_friction_override is not None:
+            world.set_wall_pair_friction(
+                model.wall_pair_friction_override, model.chain.collision_type
+            )
+    if model.arm is not None and model.chain is not None:
+
+        def on_release(seg_id: int, time_s: float) -> None:
+            record.laid_time_s.append(time_s)
+            record.pulled_time_s.append(np.nan)
+
+        feeder = ChainFeeder(
+            world,
+            model.arm,
+            model.feed_speed_m_per_s,
+            (0.0, -1.0),
+            model.crimp,
+            np.random.default_rng([model.scenario.run.seed, 1]),
+            lateral_jitter_m_per_s=model.jitter_m_per_s,
+            on_release=on_release,
+        )
+    puller = None
+    if model.puller is not None and model.chain is not None:
+        p = model.puller
+        puller = Puller(
+            world,
+            p.nip_m,
+            p.speed_m_per_s,
+            p.start_height_m,
+            (g.a, g.b),
+            p.max_force_N,
+            p.min_segments,
+        )
+    return Scene(model, world, feeder, puller, record, faces)
