@@ -258,7 +258,8 @@ def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s, 
                 break
             extras = _overlay_at(overlays, float(frame_t[i])) if overlays else {}
             if analyse is not None:
-                extras.update(analyse(fr["position_m"][s : s + n], fr["angle_rad"][s : s + n]))
+                pos = fr["position_m"][s : s + n].astype(np.float64)
+                extras.update(analyse(pos, fr["angle_rad"][s : s + n].astype(np.float64)))
             if arm_x_at is not None:
                 extras["arm_x_m"] = arm_x_at(float(frame_t[i]))
             rec.log_frame(

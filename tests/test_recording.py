@@ -16,7 +16,14 @@ import rerun as rr
 from dem.io.runfile import SERIES_NAMES, RunFileWriter, WallPolyline, read_frame
 from plaiting import recording_blueprint as bp
 from plaiting.recording import Recorder, tow_polyline
-from plaiting.recording_runfile import _lookup3, record_from_runfile, rerun_executable, view
+from plaiting.recording_overlays import gap_outlines
+from plaiting.recording_runfile import (
+    _lookup3,
+    analysis_series,
+    record_from_runfile,
+    rerun_executable,
+    view,
+)
 
 L = 0.01  # segment length, m
 N_FRAMES = 4
@@ -289,3 +296,76 @@ def test_tiny_frames(tmp_path, n):
     with Recorder(str(tmp_path / "t.rrd"), {}, {}, L, 0.003) as rec:
         rec.log_frame(0.0, 0, np.arange(n), np.zeros((n, 2)), np.zeros(n), np.zeros(n))
     assert os.path.getsize(tmp_path / "t.rrd") > 0
+
+
+def test_analysis_series_names_follow_the_analyse_json():
+    analysis = {
+        "bed_tilt": {
+            "deg_mean": 1.0,
+            "deg_series_t": [0, 1],
+            "deg_series": [1, 2],
+            "height_series_m": [0.1, 0.2],
+        },
+        "inner_gap": {
+            "series_t": [0, 1, 2],
+            "max_m_series": [0, 1, 2],
+            "fraction_of_bend_series": [0.1, 0.2, None],
+        },
+        "run": {"steps": 10},
+    }
+    got = analysis_series(analysis)
+    assert sorted(got) == [
+        "bed_tilt_deg",
+        "bed_tilt_height_m",
+        "inner_gap_fraction_of_bend",
+        "inner_gap_max_m",
+    ]
+    assert np.isnan(got["inner_gap_fraction_of_bend"][1][2])
+
+
+def test_gap_outline_follows_the_inner_wall():
+    a = 0.1
+    u = (np.arange(8) + 0.5) * (np.pi * a / 8)
+    c = np.array([np.inf, 0, 0.02, 0.02, 0, 0, 0.01, np.inf])
+    outlines = gap_outlines(u, c, a, contact_tol_m=0.003)
+    assert [len(o) for o in outlines] == [5, 3]
+    r = np.hypot(*outlines[0].T)
+    np.testing.assert_allclose(sorted(r)[:3], a)  # wall points on r = a (closed: one twice)
+    np.testing.assert_allclose(sorted(r)[3:], a + 0.02)
+    assert (outlines[0][:, 1] < 0).all()  # in the bend, below y = 0
+
+
+def test_record_with_computed_overlays(tmp_path):
+    pytest.importorskip("plaiting.analysis.bed_tilt")
+    pytest.importorskip("plaiting.analysis.inner_gap")
+    geometry = {
+        "width_m": 0.1,
+        "inner_radius_m": 0.1,
+        "outer_radius_m": 0.2,
+        "inlet_height_m": 0.5,
+        "outlet_height_m": 0.5,
+        "depth_m": 0.1,
+    }
+    xy = [(x, y) for x in np.arange(0.105, 0.2, 0.01) for y in np.arange(0.0015, 0.04, 0.003)]
+    xy += [
+        (r * np.cos(t), r * np.sin(t))
+        for t in np.linspace(-3.1, -0.05, 60)
+        for r in np.arange(0.115, 0.2, 0.003)
+    ]
+    pos = np.array(xy)
+    w = RunFileWriter(
+        str(tmp_path / "bed.h5"),
+        scenario_toml="",
+        seed=0,
+        versions={},
+        geometry_attrs=geometry,
+        walls=[],
+        tow_attrs={"segment_length_m": L, "thickness_m": 0.003, "segment_mass_kg": 1e-4},
+    )
+    n = len(pos)
+    w.write_tow(np.zeros(n), np.zeros(n), np.full(n, np.nan), np.zeros(n))
+    w.write_frame(0.0, 0, np.arange(n), pos, np.zeros(n), np.zeros((n, 2)), {})
+    w.close("complete")
+    info = record_from_runfile(str(tmp_path / "bed.h5"), str(tmp_path / "bed.rrd"), overlays=True)
+    paths = {c.entity_path for c in _chunks(info["rrd_path"])}
+    assert {"/" + bp.BED_SURFACE, "/" + bp.TILT_LINE, "/" + bp.INNER_GAP} <= paths
