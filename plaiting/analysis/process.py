@@ -1,0 +1,349 @@
+"""All analysers over one run file: ``process_metrics`` and ``write_analysis``.
+
+``process_metrics(f)`` reads an open run file (layout in dem/io/runfile.py, schema 1) in one
+pass over its frames and returns a JSON-ready dict with one object per analyser:
+
+    bed_tilt           tilt of the outlet bed per frame (deg; + when the outer wall side is
+                       higher): deg_mean, deg_std, deg_slope_per_s, deg_series_t, deg_series
+    inner_gap          gap along the inner wall: fraction_of_bend, fraction_of_outlet, max_m
+                       (largest clearance), max_m_mean, longest_m_mean, series
+    scrumple           fold length on the inlet bed per arm sweep: length_m, fold_counts, ...
+    layer_order        laid vs pulled order: kendall_tau, out_of_sequence_fraction, offsets_m
+    residence          pulled - laid time: mean_s, std_s, quantiles, histogram, stored_over_u_s
+    density_profile    bulk density along the centreline: s_m, kg_per_m3 (last 20 % of the run)
+    stress             contact stress p, tau (Pa) on a grid and along s, wall forces per part
+    bend_displacement  radius at bend entry vs at the bottom, beside sqrt((a+b) r - ab)
+    pillowing          slip events on a tilted outlet bed: n_events, events, event_times_s
+    analysis_info      wall time, frames read, seconds per analyser
+
+Every number is finite or None; an object whose headline values are None carries a ``reason``.
+``only`` restricts the work to the named analysers. ``write_analysis`` stores a result in the
+run file's /analysis group: attr ``metrics_json`` (the scalars), dataset ``metrics_json`` (all
+of it), and each numeric list as a dataset /analysis/<key>/<name>.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import tomllib
+from collections import defaultdict
+
+import h5py
+import numpy as np
+
+from .bed_tilt import bed_tilt_frame, summarise_bed_tilt
+from .bend import BOTTOM, ENTRY, EXIT, BendTracer, bend_displacement
+from .common import JBoxGeometry, TowShape, null_result, region_of
+from .density import centreline_edges, default_ds_m, mass_along_centreline, summarise_density
+from .inner_gap import inner_gap_frame, summarise_inner_gap
+from .layer_order import layer_order
+from .pillowing import PillowTracker, slipping_groups
+from .residence import residence
+from .scrumple import crimp_wavelength_m, summarise_scrumple, sweep_folds
+from .stress import StressAccumulator, branch_tensors, wall_forces
+
+ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
+             "density_profile", "stress", "bend_displacement", "pillowing")
+LATE_FRACTION = 0.2  # density and stress average over the last 20 % of the run's frames
+
+
+def _scenario(f: h5py.File) -> dict:
+    text = f.attrs.get("scenario_toml", "")
+    if isinstance(text, bytes):
+        text = text.decode()
+    try:
+        return tomllib.loads(str(text))
+    except tomllib.TOMLDecodeError:
+        return {}
+
+
+def _speed(section: dict, key: str = "speed_m_per_min") -> float | None:
+    v = section.get(key)
+    return None if v is None else float(v) / 60.0
+
+
+def _clean(obj):
+    """Plain Python, JSON-safe: numpy scalars and arrays converted, NaN / inf as None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, bool | np.bool_):
+        return bool(obj)
+    if isinstance(obj, int | np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
+class _Frames:
+    """Per-frame slices of an open run file, without the jbox writer."""
+
+    def __init__(self, f: h5py.File) -> None:
+        fr = f["frames"]
+        self.fr = fr
+        self.time = fr["time_s"][:] if "time_s" in fr else np.zeros(0)
+        self.start = fr["start"][:] if "start" in fr else np.zeros(0, np.int64)
+        self.count = fr["count"][:] if "count" in fr else np.zeros(0, np.int64)
+        self.n = min(len(self.time), len(self.start), len(self.count))
+        c = f["contacts"] if "contacts" in f else None
+        self.c = c
+        if c is not None:
+            self.c_start = c["start"][:]
+            self.c_count = c["count"][:]
+
+    def read(self, k: int, velocity: bool) -> dict:
+        s, n = int(self.start[k]), int(self.count[k])
+        fr = self.fr
+        out = {
+            "t": float(self.time[k]),
+            "seg_id": fr["seg_id"][s: s + n].astype(np.int64),
+            "position": fr["position_m"][s: s + n].astype(np.float64),
+            "angle": fr["angle_rad"][s: s + n].astype(np.float64),
+        }
+        if velocity:
+            out["velocity"] = fr["velocity_m_per_s"][s: s + n].astype(np.float64)
+        return out
+
+    def contacts(self, k: int) -> dict | None:
+        if self.c is None or k >= len(self.c_start):
+            return None
+        s, n = int(self.c_start[k]), int(self.c_count[k])
+        return {name: self.c[name][s: s + n] for name in ("a", "b", "point_m", "normal",
+                                                          "force_N")}
+
+
+def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
+    """Every analyser (or those in ``only``) over an open run file; see the module docstring.
+
+    Raises ValueError for an unknown analyser name in ``only`` or a file without /geometry.
+    """
+    t_start = time.perf_counter()
+    want = set(ANALYSERS) if only is None else set(only)
+    unknown = want - set(ANALYSERS)
+    if unknown:
+        raise ValueError(f"unknown analyser(s) {sorted(unknown)}; known: {', '.join(ANALYSERS)}")
+    if "geometry" not in f or "tow" not in f:
+        raise ValueError("run file has no /geometry or /tow group: not a J-box run")
+    geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
+    tow = TowShape.from_attrs(f["tow"].attrs)
+    sc = _scenario(f)
+    em, pu = sc.get("emitter", {}), sc.get("puller", {})
+    feed = _speed(em)
+    period = em.get("period_s")
+    arm_on = bool(em.get("enabled", period is not None))
+    tg = f["tow"]
+    laid = tg["laid_time_s"][:] if "laid_time_s" in tg else np.zeros(0)
+    pulled = tg["pulled_time_s"][:] if "pulled_time_s" in tg else np.zeros(0)
+    arc = tg["arc_length_m"][:] if "arc_length_m" in tg else np.zeros(0)
+    rest = tg["rest_angle_rad"][:] if "rest_angle_rad" in tg else np.zeros(0)
+    frames = _Frames(f) if "frames" in f else None
+    nf = frames.n if frames is not None else 0
+    cost: dict[str, float] = defaultdict(float)
+    out: dict = {}
+
+    # which frames feed which analyser
+    need_tilt = bool(want & {"bed_tilt", "inner_gap", "pillowing"})
+    times = frames.time[:nf] if nf else np.zeros(0)
+    late_from = times[-1] - LATE_FRACTION * (times[-1] - times[0]) if nf else 0.0
+    sweeps: dict[int, list[int]] = defaultdict(list)
+    half = None
+    if "scrumple" in want and period and nf and len(laid):
+        half = 0.5 * float(period)
+        settle = 0.5 * half
+        n_sweeps = int(math.floor(np.nanmax(laid) / half)) if np.isfinite(laid).any() else 0
+        for k in range(n_sweeps):
+            j = int(np.searchsorted(times, (k + 1) * half + settle))
+            if j < nf:
+                sweeps[j].append(k)
+    crimp = crimp_wavelength_m(rest, tow.segment_length_m)
+    hw = max(1, int(round(crimp / (2 * tow.segment_length_m)))) if math.isfinite(crimp) else 2
+
+    tilt = {"t": np.full(nf, np.nan), "deg": np.full(nf, np.nan), "h": np.full(nf, np.nan)}
+    gap = {k: np.full(nf, np.nan) for k in ("fb", "fo", "mx", "lg")}
+    edges = centreline_edges(geom, default_ds_m(geom, tow))
+    mass_sum = np.zeros(len(edges) - 1)
+    n_dens = 0
+    stress = StressAccumulator(geom) if "stress" in want else None
+    walls = _wall_parts(f)
+    wall_sum = np.zeros((len(walls), 5))
+    n_wall = 0
+    tracer = BendTracer() if "bend_displacement" in want else None
+    pillows = PillowTracker() if "pillowing" in want else None
+    per_sweep: list[dict] = []
+    last_ids, last_pos = np.zeros(0, np.int64), np.zeros((0, 2))
+
+    for k in range(nf):
+        t0 = time.perf_counter()
+        fr = frames.read(k, velocity=bool(pillows is not None or sweeps.get(k)))
+        cost["read"] += time.perf_counter() - t0
+        pos, ang, ids = fr["position"], fr["angle"], fr["seg_id"]
+        tilt["t"][k] = fr["t"]
+        bt = None
+        if need_tilt and len(ids):
+            t0 = time.perf_counter()
+            bt = bed_tilt_frame(pos, ang, geom, tow)
+            tilt["deg"][k], tilt["h"][k] = bt["deg"], bt["height_m"]
+            cost["bed_tilt"] += time.perf_counter() - t0
+        if "inner_gap" in want and len(ids):
+            t0 = time.perf_counter()
+            h_in = bt["intercept_m"] + bt["slope"] * geom.a if bt is not None else float("nan")
+            g = inner_gap_frame(pos, ang, geom, tow, h_in)
+            gap["fb"][k], gap["fo"][k] = g["fraction_of_bend"], g["fraction_of_outlet"]
+            gap["mx"][k], gap["lg"][k] = g["max_m"], g["longest_m"]
+            cost["inner_gap"] += time.perf_counter() - t0
+        if pillows is not None:
+            t0 = time.perf_counter()
+            ok_bed = bt is not None and math.isfinite(bt["slope"]) and abs(bt["deg"]) >= 1.0
+            pillows.add(fr["t"], slipping_groups(ids, pos, fr["velocity"], bt["slope"],
+                                                 bt["intercept_m"], geom, tow)
+                        if ok_bed else None)
+            cost["pillowing"] += time.perf_counter() - t0
+        if tracer is not None:
+            t0 = time.perf_counter()
+            tracer.add(fr["t"], ids, pos)
+            cost["bend_displacement"] += time.perf_counter() - t0
+        if k in sweeps:
+            t0 = time.perf_counter()
+            inlet = region_of(pos, geom) == 0
+            if feed and "velocity" in fr:
+                inlet &= np.hypot(*fr["velocity"].T) < 0.5 * feed
+            for s in sweeps[k]:
+                lt = laid[np.clip(ids, 0, len(laid) - 1)]
+                m = inlet & (lt >= s * half) & (lt < (s + 1) * half) & (ids < len(laid))
+                d = sweep_folds(ids[m], pos[m], tow.segment_length_m, hw)
+                d["t_s"] = (s + 1) * half
+                per_sweep.append(d)
+            cost["scrumple"] += time.perf_counter() - t0
+        if fr["t"] >= late_from:
+            if "density_profile" in want:
+                t0 = time.perf_counter()
+                mass_sum += mass_along_centreline(pos, ang, geom, tow, edges)
+                n_dens += 1
+                cost["density_profile"] += time.perf_counter() - t0
+            if stress is not None:
+                c = frames.contacts(k)
+                if c is not None:
+                    t0 = time.perf_counter()
+                    fd, pt = branch_tensors(c["a"], c["b"], c["point_m"], c["force_N"], ids, pos)
+                    stress.add(fd, pt)
+                    if walls:
+                        wall_sum += wall_forces(c["a"], c["b"], c["normal"], c["force_N"],
+                                                len(walls))
+                        n_wall += 1
+                    cost["stress"] += time.perf_counter() - t0
+        last_ids, last_pos = ids, pos
+
+    if "bed_tilt" in want:
+        out["bed_tilt"] = summarise_bed_tilt(tilt["t"], tilt["deg"], tilt["h"])
+    if "inner_gap" in want:
+        out["inner_gap"] = summarise_inner_gap(tilt["t"], gap["fb"], gap["fo"], gap["mx"],
+                                               gap["lg"])
+    if "scrumple" in want:
+        if not period:
+            out["scrumple"] = null_result("scenario has no [emitter] period_s: no arm sweeps",
+                                          ("length_m", "fold_counts"))
+        else:
+            arm_v = 2.0 * geom.width_m / float(period)
+            out["scrumple"] = summarise_scrumple(per_sweep, feed or 0.0, arm_v, geom.width_m,
+                                                 crimp)
+            out["scrumple"]["arm_enabled"] = arm_on
+    if "layer_order" in want:
+        t0 = time.perf_counter()
+        lo = layer_order(laid, pulled, arc, tow.segment_length_m)
+        lo["plaiting_layer_length_m"] = feed * float(period) / 2 if feed and period else None
+        sl = out.get("scrumple", {}).get("length_m")
+        lo["scrumple_length_m"] = sl
+        out["layer_order"] = lo
+        cost["layer_order"] += time.perf_counter() - t0
+    if "residence" in want:
+        n_in = None
+        if nf:
+            n_in = int(np.count_nonzero(region_of(last_pos, geom) >= 0)) if len(last_ids) else 0
+        out["residence"] = residence(laid, pulled, tow.segment_length_m, feed, n_in)
+    if "density_profile" in want:
+        t_to = float(times[-1]) if nf else float("nan")
+        out["density_profile"] = summarise_density(mass_sum, n_dens, edges, geom,
+                                                   float(late_from), t_to)
+    if stress is not None:
+        if frames is None or frames.c is None:
+            out["stress"] = {"p_Pa": None, "tau_Pa": None, "walls": None,
+                             "reason": "run recorded no contacts (/contacts absent)"}
+        else:
+            st = stress.result()
+            st["walls"] = [
+                {"name": name, "part_index": idx, "normal_N": wall_sum[idx, 2] / n_wall,
+                 "shear_N": wall_sum[idx, 3] / n_wall,
+                 "force_N": [wall_sum[idx, 0] / n_wall, wall_sum[idx, 1] / n_wall],
+                 "n_contacts_mean": wall_sum[idx, 4] / n_wall}
+                for idx, name in walls.items()
+            ] if n_wall else None
+            out["stress"] = st
+    if tracer is not None:
+        r = tracer.r
+        out["bend_displacement"] = bend_displacement(r[:, ENTRY], r[:, BOTTOM], geom,
+                                                     r_exit=r[:, EXIT])
+    if pillows is not None:
+        out["pillowing"] = pillows.result()
+    out["analysis_info"] = {
+        "wall_s": time.perf_counter() - t_start,
+        "n_frames": int(nf),
+        "seconds": dict(cost),
+        "analysers": sorted(want),
+    }
+    return _clean(out)
+
+
+def _wall_parts(f: h5py.File) -> dict[int, str]:
+    """Wall part index -> name from /geometry/walls (empty when absent)."""
+    if "geometry" not in f or "walls" not in f["geometry"]:
+        return {}
+    parts = {int(ds.attrs.get("part_index", i)): name
+             for i, (name, ds) in enumerate(f["geometry/walls"].items())}
+    # index by position so every part fits the (n_parts, ...) tables
+    n = max(parts) + 1 if parts else 0
+    return {i: parts.get(i, f"part{i}") for i in range(n)}
+
+
+def _scalars(obj):
+    """The metrics without their lists (for the small JSON attribute)."""
+    if isinstance(obj, dict):
+        return {k: _scalars(v) for k, v in obj.items() if not isinstance(v, list)}
+    return obj
+
+
+def _numeric_list(v) -> bool:
+    if not isinstance(v, list) or len(v) < 2:
+        return False
+    flat = v
+    if all(isinstance(x, list) for x in v):
+        if len({len(x) for x in v}) != 1:
+            return False
+        flat = [y for x in v for y in x]
+    return all(x is None or (isinstance(x, int | float) and not isinstance(x, bool)) for x in flat)
+
+
+def write_analysis(path: str, metrics: dict) -> None:
+    """Store ``metrics`` (from process_metrics) in the run file's /analysis group.
+
+    Opens ``path`` in append mode and replaces any earlier /analysis group.
+    """
+    with h5py.File(path, "a") as f:
+        if "analysis" in f:
+            del f["analysis"]
+        g = f.create_group("analysis")
+        g.attrs["metrics_json"] = json.dumps(_scalars(metrics), sort_keys=True)
+        g.create_dataset("metrics_json", data=json.dumps(metrics, sort_keys=True))
+        for key, obj in metrics.items():
+            if not isinstance(obj, dict):
+                continue
+            for name, v in obj.items():
+                if _numeric_list(v):
+                    arr = np.array(v, dtype=np.float64)  # None -> NaN
+                    g.require_group(key).create_dataset(name, data=arr)
