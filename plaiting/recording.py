@@ -64,12 +64,14 @@ def laid_time_band(
 ) -> np.ndarray:
     """Colour band (int, -1 unknown) of each laid time (k,) in s; see the module docstring."""
     t = np.asarray(laid_time_s, dtype=np.float64)
+    known = np.isfinite(t)
+    t = np.where(known, t, 0.0)
     frac = t / span_s if span_s else np.mod(t / CYCLE_S, 1.0)
     band = np.minimum((np.clip(frac, 0.0, 1.0) * N_COLOR_BINS).astype(np.int64), N_COLOR_BINS - 1)
     band = band * 2
     if layer_period_s:
         band += np.floor(t / layer_period_s).astype(np.int64) % 2
-    band[~np.isfinite(t)] = -1
+    band[~known] = -1
     return band
 
 
