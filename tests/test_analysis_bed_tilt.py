@@ -21,8 +21,8 @@ TOW = TowShape(segment_length_m=0.01, thickness_m=0.005, segment_mass_kg=0.001)
 def tilted_bed(deg: float, mid_height: float = 0.4, strand: bool = True, seed: int = 0):
     """Horizontal segments packed below y = mid + tan(deg) (x - x_mid), plus a loose strand."""
     rng = np.random.default_rng(seed)
-    l, t = TOW.segment_length_m, TOW.thickness_m
-    xs = np.arange(GEOM.a + l / 2, GEOM.b - l / 2 + 1e-9, l)
+    seg, t = TOW.segment_length_m, TOW.thickness_m
+    xs = np.arange(GEOM.a + seg / 2, GEOM.b - seg / 2 + 1e-9, seg)
     ys = np.arange(t / 2, GEOM.outlet_height_m, t)
     gx, gy = np.meshgrid(xs, ys)
     xm = GEOM.a + GEOM.width_m / 2
@@ -34,7 +34,7 @@ def tilted_bed(deg: float, mid_height: float = 0.4, strand: bool = True, seed: i
         # a strand being pulled off: vertical chain from the bed to the top of the outlet
         x0 = GEOM.a + 0.7 * GEOM.width_m
         y0 = mid_height + math.tan(math.radians(deg)) * (x0 - xm)
-        sy = np.arange(y0, GEOM.outlet_height_m, l)
+        sy = np.arange(y0, GEOM.outlet_height_m, seg)
         pos = np.vstack([pos, np.stack([np.full_like(sy, x0), sy], axis=1)])
         ang = np.concatenate([ang, np.full(len(sy), math.pi / 2)])
     return pos, ang

@@ -26,10 +26,10 @@ def packed_bend_and_outlet(gap_m: float, bed_m: float = 0.3):
     the inner wall is left out.
     """
     a, b = GEOM.a, GEOM.b
-    l, t = TOW.segment_length_m, TOW.thickness_m
+    seg, t = TOW.segment_length_m, TOW.thickness_m
     pos, ang = [], []
     for r in np.arange(a + t / 2, b - t / 2 + 1e-9, t):
-        n = int(math.pi * r / l)
+        n = int(math.pi * r / seg)
         th = -math.pi + (np.arange(n) + 0.5) * math.pi / n
         keep = ~((th > -math.pi / 2) & (r - t / 2 - a < gap_m))
         th = th[keep]
@@ -38,7 +38,7 @@ def packed_bend_and_outlet(gap_m: float, bed_m: float = 0.3):
     for x in np.arange(a + t / 2, b - t / 2 + 1e-9, t):
         if x - t / 2 - a < gap_m:
             continue
-        ys = np.arange(l / 2, bed_m, l)
+        ys = np.arange(seg / 2, bed_m, seg)
         pos.append(np.stack([np.full_like(ys, x), ys], axis=1))
         ang.append(np.full(len(ys), math.pi / 2))
     return np.vstack(pos), np.concatenate(ang)

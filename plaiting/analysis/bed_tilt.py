@@ -154,10 +154,16 @@ def summarise_bed_tilt(t_s: np.ndarray, deg: np.ndarray, height_m: np.ndarray) -
     """Run statistics of the per-frame tilt: t_s, deg, height_m are (F,) arrays (NaN = none)."""
     st = series_stats(t_s, deg)
     hs = series_stats(t_s, height_m)
+    # the second half of the frames with a bed: past the start-up of the outlet column
+    with_bed = np.nonzero(np.isfinite(deg))[0]
+    late = with_bed[len(with_bed) // 2:]
+    lt = series_stats(np.asarray(t_s)[late], np.asarray(deg)[late])
     out = {
         "deg_mean": st["mean"],
         "deg_std": st["std"],
         "deg_slope_per_s": st["slope_per_s"],
+        "deg_mean_late": lt["mean"],
+        "deg_std_late": lt["std"],
         "deg_abs_max": finite_or_none(np.nanmax(np.abs(deg))) if st["n_frames_used"] else None,
         "bed_height_mean_m": hs["mean"],
         "n_frames_used": st["n_frames_used"],

@@ -267,6 +267,8 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         if nf:
             n_in = int(np.count_nonzero(region_of(last_pos, geom) >= 0)) if len(last_ids) else 0
         out["residence"] = residence(laid, pulled, tow.segment_length_m, feed, n_in)
+        out["residence"]["feed_speed_m_per_s"] = feed
+        out["residence"]["puller_speed_m_per_s"] = _speed(pu)
     if "density_profile" in want:
         t_to = float(times[-1]) if nf else float("nan")
         out["density_profile"] = summarise_density(mass_sum, n_dens, edges, geom,

@@ -58,7 +58,10 @@ def residence(laid_time_s: np.ndarray, pulled_time_s: np.ndarray, segment_length
     t_mid = 0.5 * (np.min(pulled[ok]) + np.max(pulled[ok]))
     late = r_all[ok & (pulled >= t_mid)]
     out["late"] = _stats(late)
-    counts, edges = np.histogram(r, bins=n_bins)
+    lo, hi = float(r.min()), float(r.max())
+    if hi - lo <= 1e-9 * max(1.0, abs(hi)):
+        lo, hi = lo - 0.5, hi + 0.5
+    counts, edges = np.histogram(r, bins=n_bins, range=(lo, hi))
     out["histogram"] = {"edges_s": edges.tolist(), "counts": counts.astype(int).tolist()}
     stored = None if n_in_box is None else float(n_in_box * segment_length_m)
     out["stored_length_m"] = stored
