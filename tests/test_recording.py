@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -369,3 +370,45 @@ def test_record_with_computed_overlays(tmp_path):
     info = record_from_runfile(str(tmp_path / "bed.h5"), str(tmp_path / "bed.rrd"), overlays=True)
     paths = {c.entity_path for c in _chunks(info["rrd_path"])}
     assert {"/" + bp.BED_SURFACE, "/" + bp.TILT_LINE, "/" + bp.INNER_GAP} <= paths
+
+
+def test_jbox_run_records_while_running(tmp_path):
+    cli = pytest.importorskip("plaiting.cli")
+    run = pytest.importorskip("plaiting.run")
+    from plaiting.recording_online import make_recorder
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    args = argparse.Namespace(
+        scenario=os.path.join(root, "scenarios", "default.toml"), set=[], seed=None, sim_time=1.0
+    )
+    model = cli._load_model(args)
+    rrd = str(tmp_path / "run.rrd")
+    inner = make_recorder(rrd, model)
+
+    class WithStats:  # the loop's per-step series and solver stats, as it may hand them over
+        def log_frame(self, t, step, snap, scene):
+            inner.log_frame(
+                t,
+                step,
+                snap,
+                scene,
+                series={"time_s": [t], "pull_force_N": [1.0]},
+                stats={"joint_gap_max_m": 1e-5},
+            )
+
+        def close(self):
+            inner.close()
+
+    res = run.run_scenario(model, str(tmp_path / "run.h5"), recorder=WithStats())
+    chunks = _chunks(rrd)
+    paths = {c.entity_path for c in chunks}
+    assert {
+        "/box/tow",
+        "/box/arm/feed_point",
+        "/box/puller/nip",
+        "/series/stability/joint_gap_max_m",
+        "/series/dynamics/pull_force_N",
+    } <= paths
+    with h5py.File(res.path) as f:
+        n_frames = len(f["frames/time_s"])
+    assert len(_column(chunks, bp.TOW, "LineStrips2D:strips")) == n_frames
