@@ -103,8 +103,12 @@ def write_run(path, t_end=40.0, frame_dt=0.5, contacts=True):
         seen = laid <= t
         wr.write_tow(laid[seen], arc[seen], np.where(pulled[seen] <= t, pulled[seen], np.nan),
                      np.zeros(seen.sum()))
-    cols = {name: times for name in ("time_s", "n_segments", "arm_x_m", "kinetic_energy_J",
+    cols = {name: times for name in ("time_s", "n_segments", "kinetic_energy_J",
                                      "pull_force_N", "emitted_m", "pulled_m")}
+    ts = np.arange(0.0, t_end, 0.01)
+    u = (ts / 2.0) % 1.0  # the arm: a triangle wave of period 2 s, turning at 0, 1, 2, ... s
+    cols["arm_x_m"] = -A - W + 0.01 + (W - 0.02) * (1 - np.abs(2 * u - 1))
+    cols = {k: (ts if k != "arm_x_m" else v) for k, v in cols.items()}
     wr.append_series(cols)
     return wr.close("complete")
 

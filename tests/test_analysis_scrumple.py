@@ -11,6 +11,7 @@ from plaiting.analysis.scrumple import (
     reversal_numpy,
     summarise_scrumple,
     sweep_folds,
+    sweep_windows,
 )
 
 L = 0.01  # segment length (m)
@@ -84,3 +85,17 @@ def test_summary_and_reason():
     assert s["excess_length_per_sweep_m"] == pytest.approx(3.6)
     empty = summarise_scrumple([], 1.0, 0.1, 0.4, float("nan"))
     assert empty["length_m"] is None and "reason" in empty
+
+
+def test_sweep_windows_follow_the_arm():
+    t = np.arange(0.0, 10.0, 0.01)
+    u = (t / 2.0 + 0.3) % 1.0  # period 2 s, phase 0.3: turning points at 0.4, 1.4, ...
+    x = 0.4 * (1 - np.abs(2 * u - 1))
+    w, v = sweep_windows(t, x, 2.0, 10.0)
+    np.testing.assert_allclose(w[:, 0], np.arange(0.4, 8.5, 1.0), atol=0.011)
+    np.testing.assert_allclose(w[:, 1] - w[:, 0], 1.0, atol=0.011)
+    assert v == pytest.approx(0.4, rel=0.01)
+    # no arm path: half-period windows from 0
+    w, v = sweep_windows(t, np.zeros_like(t), 2.0, 3.5)
+    np.testing.assert_allclose(w, [[0, 1], [1, 2], [2, 3]])
+    assert v is None

@@ -41,7 +41,7 @@ from .inner_gap import inner_gap_frame, summarise_inner_gap
 from .layer_order import layer_order
 from .pillowing import PillowTracker, slipping_groups
 from .residence import residence
-from .scrumple import crimp_wavelength_m, summarise_scrumple, sweep_folds
+from .scrumple import crimp_wavelength_m, summarise_scrumple, sweep_folds, sweep_windows
 from .stress import StressAccumulator, branch_tensors, wall_forces
 
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
@@ -153,13 +153,16 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     times = frames.time[:nf] if nf else np.zeros(0)
     late_from = times[-1] - LATE_FRACTION * (times[-1] - times[0]) if nf else 0.0
     sweeps: dict[int, list[int]] = defaultdict(list)
-    half = None
-    if "scrumple" in want and period and nf and len(laid):
-        half = 0.5 * float(period)
-        settle = 0.5 * half
-        n_sweeps = int(math.floor(np.nanmax(laid) / half)) if np.isfinite(laid).any() else 0
-        for k in range(n_sweeps):
-            j = int(np.searchsorted(times, (k + 1) * half + settle))
+    windows, arm_v = np.zeros((0, 2)), None
+    if "scrumple" in want and nf and len(laid):
+        ser = f["series"] if "series" in f else {}
+        t_ser = ser["time_s"][:] if "time_s" in ser else np.zeros(0)
+        x_ser = ser["arm_x_m"][:] if "arm_x_m" in ser else np.zeros(0)
+        t_laid = float(np.nanmax(laid)) if np.isfinite(laid).any() else float("nan")
+        windows, arm_v = sweep_windows(t_ser[: len(x_ser)], x_ser[: len(t_ser)], period, t_laid)
+        windows = windows[windows[:, 1] <= t_laid] if len(windows) else windows
+        for k, (w0, w1) in enumerate(windows):
+            j = int(np.searchsorted(times, w1 + 0.25 * (w1 - w0)))  # a settling time after
             if j < nf:
                 sweeps[j].append(k)
     crimp = crimp_wavelength_m(rest, tow.segment_length_m)
@@ -216,9 +219,10 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                 inlet &= np.hypot(*fr["velocity"].T) < 0.5 * feed
             for s in sweeps[k]:
                 lt = laid[np.clip(ids, 0, len(laid) - 1)]
-                m = inlet & (lt >= s * half) & (lt < (s + 1) * half) & (ids < len(laid))
+                w0, w1 = windows[s]
+                m = inlet & (lt >= w0) & (lt < w1) & (ids < len(laid))
                 d = sweep_folds(ids[m], pos[m], tow.segment_length_m, hw)
-                d["t_s"] = (s + 1) * half
+                d["t_s"] = float(w1)
                 per_sweep.append(d)
             cost["scrumple"] += time.perf_counter() - t0
         if fr["t"] >= late_from:
@@ -246,14 +250,18 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         out["inner_gap"] = summarise_inner_gap(tilt["t"], gap["fb"], gap["fo"], gap["mx"],
                                                gap["lg"])
     if "scrumple" in want:
-        if not period:
-            out["scrumple"] = null_result("scenario has no [emitter] period_s: no arm sweeps",
+        if not arm_on:
+            arm_v = 0.0  # the tow falls freely: windows of t_p / 2, no excess-length check
+        elif arm_v is None and period:
+            arm_v = 2.0 * geom.width_m / float(period)
+        if not per_sweep and not len(windows):
+            out["scrumple"] = null_result("no arm path and no [emitter] period_s: no sweeps",
                                           ("length_m", "fold_counts"))
         else:
-            arm_v = 2.0 * geom.width_m / float(period)
-            out["scrumple"] = summarise_scrumple(per_sweep, feed or 0.0, arm_v, geom.width_m,
-                                                 crimp)
-            out["scrumple"]["arm_enabled"] = arm_on
+            out["scrumple"] = summarise_scrumple(per_sweep, feed or 0.0, arm_v or 0.0,
+                                                 geom.width_m, crimp)
+        out["scrumple"]["arm_enabled"] = arm_on
+        out["scrumple"]["arm_speed_m_per_s"] = arm_v
     if "layer_order" in want:
         t0 = time.perf_counter()
         lo = layer_order(laid, pulled, arc, tow.segment_length_m)

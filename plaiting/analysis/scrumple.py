@@ -4,7 +4,9 @@ The plaiting arm's tip crosses the duct (one sweep, width w) in half its period 
 V = 2 w / t_p, while the tow arrives at U, 7.5-15 times faster (report section 2.2). The
 excess length folds up ("scrumples") on the bed, on a scale between the crimp wavelength and w.
 
-For each sweep k (laid times in [k t_p / 2, (k + 1) t_p / 2)) the analyser takes the first
+Sweeps are the stretches between turning points of the arm's recorded path (the per-step
+series arm_x_m; without it, windows of t_p / 2 from t = 0), and the arm speed is its mean
+|dx/dt|. For each sweep (laid times between two turning points) the analyser takes the first
 frame a settling time after the sweep ends, and the segments of that sweep lying in the inlet
 duct, in tow order. Along the tow's arc length it follows the horizontal component t_x of the
 tangent of the tow smoothed over about one crimp wavelength (the chord between the segments
@@ -156,6 +158,35 @@ def sweep_folds(ids: np.ndarray, position: np.ndarray, segment_length_m: float,
     sp = (sum(s * n for s, n in spectral) / sum(n for _, n in spectral)) if spectral else math.nan
     return {"n_folds": n_rev, "fold_length_m": fold, "laid_length_m": laid,
             "spectral_length_m": sp, "n_complete": len(lengths)}
+
+
+def sweep_windows(t_s: np.ndarray, arm_x_m: np.ndarray, period_s: float | None,
+                  t_end_s: float) -> tuple[np.ndarray, float | None]:
+    """Sweep start and end times (k, 2) s and the arm's mean speed (m/s).
+
+    t_s, arm_x_m (T,): the arm's recorded path; its turning points bound the sweeps (the
+    partial sweeps before the first and after the last are left out). With no usable path,
+    windows [k p / 2, (k + 1) p / 2) up to t_end_s and speed None.
+    """
+    t = np.asarray(t_s, np.float64)
+    x = np.asarray(arm_x_m, np.float64)
+    ok = np.isfinite(t) & np.isfinite(x)
+    t, x = t[ok], x[ok]
+    if len(x) >= 3 and np.ptp(x) > 0:
+        d = np.diff(x)
+        sign = np.sign(d)
+        nz = np.nonzero(sign)[0]
+        turns = nz[1:][sign[nz[1:]] != sign[nz[:-1]]]  # first step of each new direction
+        edges = t[turns]
+        speed = float(np.sum(np.abs(d)) / (t[-1] - t[0])) if t[-1] > t[0] else None
+        if len(edges) >= 2:
+            return np.stack([edges[:-1], edges[1:]], axis=1), speed
+    if not period_s:
+        return np.zeros((0, 2)), None
+    half = 0.5 * float(period_s)
+    n = int(math.floor(t_end_s / half)) if math.isfinite(t_end_s) else 0
+    k = np.arange(n, dtype=np.float64)
+    return np.stack([k * half, (k + 1) * half], axis=1), None
 
 
 def summarise_scrumple(per_sweep: list[dict], speed_m_per_s: float, arm_speed_m_per_s: float,
