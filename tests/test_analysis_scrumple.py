@@ -83,6 +83,12 @@ def test_summary_and_reason():
     assert s["length_m"] == pytest.approx(0.095)
     assert s["fold_counts"] == [10, 12]
     assert s["excess_length_per_sweep_m"] == pytest.approx(3.6)
+    # a sweep whose tow was not found settled: no count, not zero
+    few = dict(n_folds=0, fold_length_m=float("nan"), laid_length_m=0.1, spectral_length_m=0.1,
+               t_s=3.0, duration_s=1.0)
+    s = summarise_scrumple(per + [few], 1.0, 0.1, 0.4, 0.04)
+    assert s["fold_counts"] == [10, 12, None]
+    assert s["folds_times_length_m"] == pytest.approx(11 * 0.095)
     empty = summarise_scrumple([], 1.0, 0.1, 0.4, float("nan"))
     assert empty["length_m"] is None and "reason" in empty
 

@@ -47,6 +47,7 @@ from .stress import StressAccumulator, branch_tensors, wall_forces
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
              "density_profile", "stress", "bend_displacement", "pillowing")
 LATE_FRACTION = 0.2  # density and stress average over the last 20 % of the run's frames
+SETTLE_FRACTION = 0.5  # scrumple: a sweep's tow is measured half a sweep after it ends
 
 
 def _scenario(f: h5py.File) -> dict:
@@ -162,7 +163,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         windows, arm_v = sweep_windows(t_ser[: len(x_ser)], x_ser[: len(t_ser)], period, t_laid)
         windows = windows[windows[:, 1] <= t_laid] if len(windows) else windows
         for k, (w0, w1) in enumerate(windows):
-            j = int(np.searchsorted(times, w1 + 0.25 * (w1 - w0)))  # a settling time after
+            j = int(np.searchsorted(times, w1 + SETTLE_FRACTION * (w1 - w0)))
             if j < nf:
                 sweeps[j].append(k)
     crimp = crimp_wavelength_m(rest, tow.segment_length_m)
@@ -214,7 +215,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
             cost["bend_displacement"] += time.perf_counter() - t0
         if k in sweeps:
             t0 = time.perf_counter()
-            inlet = region_of(pos, geom) == 0
+            inlet = region_of(pos, geom) >= 0  # landed anywhere in the box
             if feed and "velocity" in fr:
                 inlet &= np.hypot(*fr["velocity"].T) < 0.5 * feed
             for s in sweeps[k]:
@@ -222,7 +223,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                 w0, w1 = windows[s]
                 m = inlet & (lt >= w0) & (lt < w1) & (ids < len(laid))
                 d = sweep_folds(ids[m], pos[m], tow.segment_length_m, hw)
-                d["t_s"] = float(w1)
+                d["t_s"], d["duration_s"] = float(w1), float(w1 - w0)
                 per_sweep.append(d)
             cost["scrumple"] += time.perf_counter() - t0
         if fr["t"] >= late_from:

@@ -191,14 +191,23 @@ def sweep_windows(t_s: np.ndarray, arm_x_m: np.ndarray, period_s: float | None,
 
 def summarise_scrumple(per_sweep: list[dict], speed_m_per_s: float, arm_speed_m_per_s: float,
                        width_m: float, crimp_m: float) -> dict:
-    """Run summary from the per-sweep dicts of :func:`sweep_folds` (plus ``t_s`` each)."""
+    """Run summary from the per-sweep dicts of :func:`sweep_folds` (plus ``t_s`` each, and
+    ``duration_s`` where known).
+
+    A sweep of which less than a quarter of the tow laid (U x duration) was found settled in
+    the box gets a fold count and length of None, not zero.
+    """
+    for d in per_sweep:
+        expect = speed_m_per_s * d.get("duration_s", 0.0)
+        if expect > 0 and d["laid_length_m"] < 0.25 * expect:
+            d["n_folds"], d["fold_length_m"], d["spectral_length_m"] = None, math.nan, math.nan
     fl = np.array([d["fold_length_m"] for d in per_sweep], dtype=np.float64)
     sp = np.array([d["spectral_length_m"] for d in per_sweep], dtype=np.float64)
     excess = (speed_m_per_s / arm_speed_m_per_s - 1.0) * width_m if arm_speed_m_per_s > 0 else None
     out = {
         "length_m": finite_or_none(np.nanmedian(fl)) if np.isfinite(fl).any() else None,
         "spectral_length_m": finite_or_none(np.nanmedian(sp)) if np.isfinite(sp).any() else None,
-        "fold_counts": [int(d["n_folds"]) for d in per_sweep],
+        "fold_counts": [None if d["n_folds"] is None else int(d["n_folds"]) for d in per_sweep],
         "sweep_t_s": [float(d["t_s"]) for d in per_sweep],
         "sweep_fold_length_m": to_list(fl),
         "sweep_laid_length_m": [float(d["laid_length_m"]) for d in per_sweep],
@@ -209,8 +218,8 @@ def summarise_scrumple(per_sweep: list[dict], speed_m_per_s: float, arm_speed_m_
         "folds_times_length_m": None,
     }
     if out["length_m"] is not None:
-        counts = np.array(out["fold_counts"], dtype=np.float64)
-        out["folds_times_length_m"] = float(np.mean(counts) * out["length_m"])
+        counts = np.array(out["fold_counts"], dtype=np.float64)  # None -> NaN
+        out["folds_times_length_m"] = float(np.nanmean(counts) * out["length_m"])
     else:
         out["reason"] = (
             "no sweep with a fold reversal on the inlet bed"
