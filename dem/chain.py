@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pymunk
 
 
 @dataclass(frozen=True)
@@ -48,11 +49,9 @@ class ChainDef:
 
     @property
     def segment_moment_kg_m2(self) -> float:
-        """Moment of inertia of one capsule about its centre (pymunk's segment formula)."""
-        m, h, r = self.segment_mass_kg, self.segment_length_m / 2, self.radius_m
-        # pymunk.moment_for_segment: m * (length^2 + (2r)^2... ) / 12, written out
-        length = 2 * h
-        return m * (length * length + 4 * r * r) / 12.0
+        """Moment of inertia of one capsule about its centre (pymunk's capsule formula)."""
+        h = 0.5 * self.segment_length_m
+        return pymunk.moment_for_segment(self.segment_mass_kg, (-h, 0.0), (h, 0.0), self.radius_m)
 
     @property
     def joint_stiffness_N_m_per_rad(self) -> float:
@@ -61,7 +60,8 @@ class ChainDef:
     @property
     def joint_damping_N_m_s(self) -> float:
         i_red = self.segment_moment_kg_m2 / 2.0
-        return self.bending_damping_ratio * 2.0 * math.sqrt(self.joint_stiffness_N_m_per_rad * i_red)
+        k = self.joint_stiffness_N_m_per_rad
+        return self.bending_damping_ratio * 2.0 * math.sqrt(k * i_red)
 
 
 def shape_friction_pair(mu_self: float, mu_other: float) -> tuple[float, float]:

@@ -12,6 +12,7 @@ order, so they are always mapped back to segment ids through the body ids.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,11 +225,22 @@ class World:
         self.space.add(j)
         return j
 
-    def rope_to_anchor(self, anchor, seg_id: int, local, length_m: float, max_force_N: float):
-        """A slide joint (rope) of max length ``length_m`` from anchor to a segment point."""
+    def rope_to_anchor(
+        self, anchor, seg_id: int, local, length_m: float, max_force_N: float,
+        max_speed_m_per_s: float = math.inf, correction_per_step: float = 0.2,
+    ):
+        """A slide joint (rope) of max length ``length_m`` from anchor to a segment point.
+
+        A rope whose length is shortened every step must close the error that opens each
+        step at once, not at pymunk's default rate (10 % per 1/60 s), or the tow lags behind
+        the rope by speed / rate. ``correction_per_step`` is the fraction of the error closed
+        per pymunk step, ``max_speed_m_per_s`` caps the correcting speed.
+        """
         j = pymunk.SlideJoint(anchor, self._bodies[seg_id], (0.0, 0.0), local, 0.0, length_m)
         j.collide_bodies = False
         j.max_force = max_force_N
+        j.error_bias = (1.0 - correction_per_step) ** (1.0 / self.substep_dt)
+        j.max_bias = max_speed_m_per_s
         self.space.add(j)
         return j
 

@@ -8,7 +8,8 @@ of maximum length L) from the nip. The rope stands for the free strand between b
 it shortens at the nip speed V, so the tow is drawn in at V wherever it lies, and it pulls
 with at most ``max_force_N`` (beyond that the tow slips in the nip). When the gripped end
 reaches the nip, the segment is past the nip: it is removed, its time recorded, and the rope
-passes to the next segment's end at its current distance. The pull force is the rope's force.
+passes to the next segment's end with one segment length more. The pull force is the rope's
+force.
 """
 
 from __future__ import annotations
@@ -50,12 +51,12 @@ class Puller:
         self.blocked_by: int | None = None  # id the puller may not take (still in the feed)
 
     def column_height(self, snapshot: dict) -> float:
-        """Outlet column height (m above the bend centre); 0 until a full layer is there."""
+        """Outlet column height (m above the bend centre); -inf until a full layer is there."""
         p = snapshot["position_m"]
         x0, x1 = self.duct_x
         inside = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= 0.0)
         if np.count_nonzero(inside) < self.min_segments:
-            return 0.0
+            return -np.inf
         return float(np.quantile(p[inside, 1], 0.95))
 
     def maybe_start(self, time_s: float, snapshot: dict) -> bool:
@@ -75,21 +76,31 @@ class Puller:
     def _tail(self, seg_id: int) -> np.ndarray:
         return self.world.segment_local_to_world(seg_id, (-0.5 * self.ell, 0.0))
 
-    def _grip(self, seg_id: int) -> None:
+    def _grip(self, seg_id: int, rope_length_m: float | None = None) -> None:
         if self.rope is not None:
             self.world.remove_constraint(self.rope)
         self.gripped = seg_id
-        self.rope_length = float(np.linalg.norm(self._tail(seg_id) - self.nip))
+        if rope_length_m is None:
+            rope_length_m = float(np.linalg.norm(self._tail(seg_id) - self.nip))
+        self.rope_length = rope_length_m
         self.rope = self.world.rope_to_anchor(
-            self.anchor, seg_id, (-0.5 * self.ell, 0.0), self.rope_length, self.max_force
+            self.anchor, seg_id, (-0.5 * self.ell, 0.0), max(self.rope_length, 0.0),
+            self.max_force, max_speed_m_per_s=4.0 * self.speed,
         )
 
     def update(self, time_s: float, dt_s: float) -> list[int]:
-        """Shorten the rope by V dt; remove segments that reached the nip. Returns removed ids."""
+        """Reel in V dt of rope; a segment whose rope is all reeled in, and whose end has come
+        within one segment length of the nip, is past the nip: it is removed and the rope
+        passes to the next segment with one segment length more (the tow between them).
+        The rope length is thus the tow still to be reeled, and pull-off runs at exactly V
+        unless the tow cannot follow (then the nip slips: it holds and pulls at max force).
+        Returns the removed ids."""
         if self.gripped is None:
             return []
         removed = []
-        while np.linalg.norm(self._tail(self.gripped) - self.nip) < 0.5 * self.ell:
+        self.rope_length -= self.speed * dt_s
+        while (self.rope_length <= 0.0
+               and np.linalg.norm(self._tail(self.gripped) - self.nip) < self.ell):
             nxt = self.gripped + 1
             if self.blocked_by is not None and nxt >= self.blocked_by:
                 break  # never pull the segment still in the feed
@@ -99,8 +110,8 @@ class Puller:
             self.world.remove_segment(k)
             self.pulled.append((k, time_s))
             removed.append(k)
-            self._grip(nxt)
-        self.rope_length = max(self.rope_length - self.speed * dt_s, 0.0)
+            self._grip(nxt, self.rope_length + self.ell)
+        self.rope_length = max(self.rope_length, 0.0)
         self.world.set_rope_length(self.rope, self.rope_length)
         return removed
 

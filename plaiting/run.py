@@ -16,6 +16,7 @@ import math
 import platform
 import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -27,6 +28,7 @@ import pymunk
 from dem.chain import joint_gaps
 from dem.guards import GuardState, StabilityError
 from dem.io.runfile import SERIES_NAMES, RunFileWriter, WallPolyline
+from dem.triggers import EveryInterval
 from plaiting.geometry import WALL_PARTS
 from plaiting.model import G, Model
 from plaiting.scenario import to_toml
@@ -119,15 +121,26 @@ def execute(
     v_src = model.max_speed_m_per_s + 3 * model.jitter_m_per_s
     v_src2 = v_src**2 + (model.puller.speed_m_per_s**2 if model.puller else 0.0)
     check_every = max(1, int(round(PULLER_CHECK_S / dt)))
-    frame_every = model.frame_every_steps
+    frame_due = EveryInterval(scn.run.frame_interval_s, dt, model.n_steps)
     n_steps = model.n_steps
     status, reason = "complete", ""
     step = 0
     t_wall0 = time.perf_counter()
     bar = _progress_bar(scn.run.sim_time_s) if progress else None
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # Ctrl-C / SIGTERM set a flag; the loop stops at the next step boundary, so the state
+    # written last is whole (no half-done release or removal)
+    stop = {"signal": None}
+
+    def _on_signal(signum, frame):
+        stop["signal"] = signum
+
+    old = {}
+    if threading.current_thread() is threading.main_thread():  # signals only there
+        old = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         while step < n_steps:
+            if stop["signal"] is not None:
+                raise KeyboardInterrupt
             t = step * dt
             if feeder is not None:
                 if step >= model.feed_steps and not feeder.stopped:
@@ -156,18 +169,20 @@ def execute(
             series["pull_force_N"].append(puller.force_N() if puller else 0.0)
             series["emitted_m"].append(emitted)
             series["pulled_m"].append(pulled)
-            if step % frame_every == 0 or step == n_steps:
+            if frame_due(step):
                 _write_frame(scene, writer, guards, series, step, recorder)
                 if bar is not None:
                     bar.update(step * dt - bar.n)
                     bar.set_postfix_str(f"{step / (time.perf_counter() - t_wall0):.0f} steps/s")
     except KeyboardInterrupt:
         status, reason = "interrupted", f"interrupted at step {step}"
+        _write_frame(scene, writer, guards, series, step, recorder, check=False)
     except StabilityError as exc:
         status, reason = "failed", exc.line()
         raise
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
         if bar is not None:
             bar.close()
         wall = time.perf_counter() - t_wall0
@@ -184,7 +199,7 @@ def execute(
 
 
 def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series: dict,
-                 step: int, recorder) -> None:
+                 step: int, recorder, check: bool = True) -> None:
     m = scene.model
     snap = scene.world.snapshot()
     stats, con, escaped = _frame_stats(scene, snap)
@@ -198,18 +213,16 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
                        snap["velocity_m_per_s"], stats, contacts)
     writer.write_tow(**scene.record.arrays(ell, m.crimp))
     writer.append_series(series)
-    for v in series.values():
-        v.clear()
     writer.f.attrs["guards"] = json.dumps(guards.summary())
     writer.flush()
     if recorder is not None:
-        recorder.log_frame(t, step, snap, scene)
+        recorder.log_frame(t, step, snap, scene, series=series, stats=stats)
+    for v in series.values():
+        v.clear()
+    if not check:
+        return
     guards.check_frame(step, stats["joint_gap_max_m"] / ell, stats["overlap_max_m"] / thick,
                        stats["overlap_p99_m"] / thick, escaped)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def _progress_bar(total_s: float):

@@ -385,21 +385,7 @@ def test_jbox_run_records_while_running(tmp_path):
     rrd = str(tmp_path / "run.rrd")
     inner = make_recorder(rrd, model)
 
-    class WithStats:  # the loop's per-step series and solver stats, as it may hand them over
-        def log_frame(self, t, step, snap, scene):
-            inner.log_frame(
-                t,
-                step,
-                snap,
-                scene,
-                series={"time_s": [t], "pull_force_N": [1.0]},
-                stats={"joint_gap_max_m": 1e-5},
-            )
-
-        def close(self):
-            inner.close()
-
-    res = run.run_scenario(model, str(tmp_path / "run.h5"), recorder=WithStats())
+    res = run.run_scenario(model, str(tmp_path / "run.h5"), recorder=inner)
     chunks = _chunks(rrd)
     paths = {c.entity_path for c in chunks}
     assert {

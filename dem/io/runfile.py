@@ -112,7 +112,8 @@ class RunFileWriter:
     ) -> None:
         self.path = path
         self.tmp_path = path + ".partial"
-        f = h5py.File(self.tmp_path, "w", libver="latest")
+        # default (earliest) format: no "open for write" flag, so a killed file stays readable
+        f = h5py.File(self.tmp_path, "w")
         self.f = f
         f.attrs["schema_version"] = SCHEMA_VERSION
         f.attrs["status"] = "running"

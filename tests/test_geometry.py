@@ -1,0 +1,54 @@
+"""J-box walls against the formulas: faces on the duct boundaries, capsules R outside them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from plaiting.geometry import WALL_PARTS, JBoxGeometry
+
+G = JBoxGeometry(width_m=0.5, inner_radius_m=0.2, inlet_height_m=4.0, outlet_height_m=2.0,
+                 depth_m=1.0, wall_radius_m=0.01)
+
+
+def test_faces_lie_on_the_duct_boundaries():
+    f = G.faces(0.005)
+    a, b = 0.2, 0.7
+    assert set(f) == set(WALL_PARTS)
+    np.testing.assert_allclose(f["inlet_inner"], [[-a, 0], [-a, 4.0]])
+    np.testing.assert_allclose(f["inlet_outer"], [[-b, 0], [-b, 4.0]])
+    np.testing.assert_allclose(f["outlet_inner"], [[a, 0], [a, 2.0]])
+    np.testing.assert_allclose(f["outlet_outer"], [[b, 0], [b, 2.0]])
+    np.testing.assert_allclose(np.hypot(*f["bend_inner"].T), a)
+    np.testing.assert_allclose(np.hypot(*f["bend_outer"].T), b)
+    assert np.all(f["bend_outer"][:, 1] <= 1e-12)  # the bend is below the centre
+
+
+def test_capsule_centres_sit_one_radius_outside():
+    c = G.capsule_centres(0.005)
+    R = G.wall_radius_m
+    assert math.isclose(c["inlet_inner"][0, 0], -0.2 + R)
+    assert math.isclose(c["inlet_outer"][0, 0], -0.7 - R)
+    assert math.isclose(c["outlet_inner"][0, 0], 0.2 - R)
+    assert math.isclose(c["outlet_outer"][0, 0], 0.7 + R)
+    r = np.hypot(*c["bend_outer"].T)
+    np.testing.assert_allclose(r, 0.7 + R)
+    # polygon sag at chord midpoints stays under 5 % of the tow thickness
+    mid = 0.5 * (c["bend_outer"][1:] + c["bend_outer"][:-1])
+    sag = (0.7 + R) - np.hypot(*mid.T)
+    assert sag.max() < 0.05 * 0.005
+
+
+def test_regions_and_centreline():
+    pts = np.array([[-0.45, 1.0], [0.0, -0.45], [0.45, 1.0], [0.0, 1.0], [0.0, -0.1],
+                    [-0.9, 1.0]])
+    np.testing.assert_array_equal(G.region_of(pts), [0, 1, 2, -1, -1, -1])
+    s = G.centreline_s(pts[:3])
+    rc = 0.45
+    np.testing.assert_allclose(s, [3.0, 4.0 + rc * math.pi / 2, 4.0 + rc * math.pi + 1.0])
+
+
+def test_area():
+    expected = 0.5 * 4 + 0.5 * 2 + 0.5 * math.pi * (0.7**2 - 0.2**2)
+    assert math.isclose(G.area_m2(), expected)
