@@ -16,6 +16,7 @@ from plaiting.analysis.density import (
 from plaiting.analysis.stress import (
     StressAccumulator,
     branch_tensors,
+    force_on_b,
     stress_kernel,
     stress_numpy,
     wall_forces,
@@ -141,3 +142,12 @@ def test_wall_forces_signs():
     w = wall_forces(a, b, normal, force, 3)
     np.testing.assert_allclose(w[2], [-10.0, -4.0, 10.0, 4.0, 2.0])
     np.testing.assert_allclose(w[:2], 0.0)
+
+
+def test_force_convention_is_checked_against_the_normals():
+    n = np.array([[1.0, 0.0], [0.0, 1.0]])
+    f = np.array([[2.0, 0.1], [0.3, 1.0]])  # pushing b away from a: on b by a
+    out, flipped = force_on_b(n, f)
+    assert not flipped and np.array_equal(out, f)
+    out, flipped = force_on_b(n, -f)  # a file that stored the force on a
+    assert flipped and np.array_equal(out, f)

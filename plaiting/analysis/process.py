@@ -42,7 +42,7 @@ from .layer_order import layer_order
 from .pillowing import PillowTracker, slipping_groups
 from .residence import residence
 from .scrumple import crimp_wavelength_m, summarise_scrumple, sweep_folds, sweep_windows
-from .stress import StressAccumulator, branch_tensors, wall_forces
+from .stress import StressAccumulator, branch_tensors, force_on_b, wall_forces
 
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
              "density_profile", "stress", "bend_displacement", "pillowing")
@@ -178,6 +178,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     walls = _wall_parts(f)
     wall_sum = np.zeros((len(walls), 5))
     n_wall = 0
+    n_flipped = 0
     tracer = BendTracer() if "bend_displacement" in want else None
     pillows = PillowTracker() if "pillowing" in want else None
     per_sweep: list[dict] = []
@@ -236,11 +237,12 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                 c = frames.contacts(k)
                 if c is not None:
                     t0 = time.perf_counter()
-                    fd, pt = branch_tensors(c["a"], c["b"], c["point_m"], c["force_N"], ids, pos)
+                    force, fl = force_on_b(c["normal"], c["force_N"])
+                    n_flipped += fl
+                    fd, pt = branch_tensors(c["a"], c["b"], c["point_m"], force, ids, pos)
                     stress.add(fd, pt)
                     if walls:
-                        wall_sum += wall_forces(c["a"], c["b"], c["normal"], c["force_N"],
-                                                len(walls))
+                        wall_sum += wall_forces(c["a"], c["b"], c["normal"], force, len(walls))
                         n_wall += 1
                     cost["stress"] += time.perf_counter() - t0
         last_ids, last_pos = ids, pos
@@ -295,6 +297,11 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                  "n_contacts_mean": wall_sum[idx, 4] / n_wall}
                 for idx, name in walls.items()
             ] if n_wall else None
+            st["force_convention"] = (
+                "force_N taken as documented (on b by a)" if n_flipped == 0 else
+                f"force_N pointed against the normals in {n_flipped} of {stress.n_frames} "
+                "frames: taken as the force on a and negated there"
+            )
             out["stress"] = st
     if tracer is not None:
         r = tracer.r

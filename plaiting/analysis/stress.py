@@ -19,6 +19,9 @@ entry and exit). Cells partly outside the box use only their area inside it. Onl
 count: tension carried along the tow by its joints is not in the contact list and not here.
 The same sums binned along the centreline s (slabs of area w ds) give p(s) and tau(s).
 
+Contacts only push: where a file's forces point against its normals (in sum over a frame) they
+are taken as the forces on a and negated (``force_on_b``); the result says so.
+
 Wall forces. A contact with a < 0 or b < 0 touches wall part -1 - id. The force on the wall,
 its component along the contact normal (compression positive) and along the tangent
 t = rot90(n_into_wall), summed per part, are reported as normal_N and shear_N.
@@ -98,13 +101,26 @@ def branch_tensors(a, b, point, force, seg_id, position):
 
 def stress_invariants(sums: np.ndarray, area_m2: np.ndarray, depth_m: float):
     """p and tau (Pa) from summed tensors (..., 4) over areas (...) m^2; NaN where area is 0."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sig = -sums / (area_m2[..., None] * depth_m)
+    area = np.where(area_m2 > 0, area_m2, np.nan)
+    sig = -sums / (area[..., None] * depth_m)
     sxx, sxy, syx, syy = sig[..., 0], sig[..., 1], sig[..., 2], sig[..., 3]
     p = -0.5 * (sxx + syy)
     t1 = 0.5 * (sxx - syy)
     t2 = 0.5 * (sxy + syx)
     return p, np.hypot(t1, t2), t1, t2
+
+
+def force_on_b(normal: np.ndarray, force: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Contact forces (C, 2) as the force on b by a, and whether they had to be flipped.
+
+    Contacts only push, so the force on b by a has a positive component along the normal
+    (from a to b) in sum. Where a file's forces point against its normals in sum, they are the
+    forces on a, and are returned negated.
+    """
+    n = np.asarray(normal, np.float64).reshape(-1, 2)
+    f = np.asarray(force, np.float64).reshape(-1, 2)
+    flipped = bool(np.sum(f * n) < 0)
+    return (-f if flipped else f), flipped
 
 
 def box_area_fraction(geom: JBoxGeometry, x_edges, y_edges, n_sub: int = 8) -> np.ndarray:
