@@ -48,10 +48,12 @@ def test_clearance_kernel_matches_numpy():
     rng = np.random.default_rng(2)
     pts = np.vstack([rng.uniform(-0.7, 0.7, (4000, 2)), rng.uniform(0.1, 0.7, (2000, 2))])
     args = (0.2, 0.6, 0.01, 63, 30, 0.0025, 0.005)
-    a = clearance_kernel(pts, *args)
-    b = clearance_numpy(pts, *args)
+    a, ca = clearance_kernel(pts, *args)
+    b, cb = clearance_numpy(pts, *args)
     np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b))
     np.testing.assert_allclose(a[np.isfinite(a)], b[np.isfinite(b)])
+    np.testing.assert_array_equal(ca, cb)
+    assert ca.sum() > 0
 
 
 def test_known_gap():
@@ -74,8 +76,9 @@ def test_no_gap():
 
 
 def test_empty_bend_is_not_a_gap():
-    pos = np.array([[-0.3, 0.5]])
-    r = inner_gap_frame(pos, np.zeros(1), GEOM, TOW, bed_height_m=float("nan"))
+    # one inlet segment and one stray segment lying on the outer wall of the bend
+    pos = np.array([[-0.3, 0.5], [0.0, -GEOM.b + 0.003]])
+    r = inner_gap_frame(pos, np.zeros(2), GEOM, TOW, bed_height_m=float("nan"))
     assert math.isnan(r["fraction_of_bend"])
     s = summarise_inner_gap(np.zeros(1), np.array([r["fraction_of_bend"]]),
                             np.array([r["fraction_of_outlet"]]), np.array([r["max_m"]]),

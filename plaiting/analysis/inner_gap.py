@@ -7,9 +7,9 @@ station the clearance is the distance from the wall to the nearest tow surface i
 cross-section there: min(r) - a - t/2 in the bend, min(x) - a - t/2 in the outlet, over
 points spread along the segments' axes. A station is in contact when its clearance is at most
 ``contact_tol_m`` (one tow thickness by default: sampling along the axis misses the end caps
-and a packing is rough on that scale), in a gap when tow is there but further away, and
-empty when no tow crosses it (the bend not filled yet, the outlet above the bed); empty
-stations count towards neither.
+and a packing is rough on that scale), in a gap when tow fills at least ``min_fill`` (10 %)
+of the station's cross-section but stays further away, and empty otherwise (the bend not filled
+yet, a stray segment, the outlet above the bed); empty stations count towards neither.
 
 Per frame: the fraction of the bend's inner wall in a gap, the same for the outlet wall below
 the bed and for both together, the largest clearance over gap stations (``max_m``, the gap's
@@ -36,9 +36,11 @@ def clearance_kernel(points, a, b, ds, n_bend, n_out, radius, reach):
     points (n, 2) m on segment axes; a, b the inner and outer radius (m); ds station length
     (m); n_bend stations round the bend (u = a (theta + pi)), then n_out up the outlet wall
     (u = pi a + y); radius the capsule radius (m); reach: points up to this far inside the
-    wall still count (overlaps). Returns (n_bend + n_out,) float64, +inf where no tow.
+    wall still count (overlaps). Returns ((n_bend + n_out,) float64 clearance, +inf where no
+    tow; (n_bend + n_out,) int64 number of points in each station's cross-section).
     """
     out = np.full(n_bend + n_out, np.inf)
+    count = np.zeros(n_bend + n_out, dtype=np.int64)
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
@@ -59,9 +61,10 @@ def clearance_kernel(points, a, b, ds, n_bend, n_out, radius, reach):
                 continue
             i += n_bend
             c = x - a - radius
+        count[i] += 1
         if c < out[i]:
             out[i] = c
-    return out
+    return out, count
 
 
 def clearance_numpy(points, a, b, ds, n_bend, n_out, radius, reach):
@@ -69,6 +72,7 @@ def clearance_numpy(points, a, b, ds, n_bend, n_out, radius, reach):
     x = points[:, 0]
     y = points[:, 1]
     out = np.full(n_bend + n_out, np.inf)
+    count = np.zeros(n_bend + n_out, dtype=np.int64)
     r = np.hypot(x, y)
     bend = (y < 0) & (r >= a - reach) & (r <= b)
     u = a * (np.arctan2(y, x) + math.pi)
@@ -79,7 +83,9 @@ def clearance_numpy(points, a, b, ds, n_bend, n_out, radius, reach):
     io = np.floor(y / ds).astype(np.int64)
     outl &= (io >= 0) & (io < n_out)
     np.minimum.at(out, io[outl] + n_bend, (x - a - radius)[outl])
-    return out
+    np.add.at(count, ib[bend], 1)
+    np.add.at(count, io[outl] + n_bend, 1)
+    return out, count
 
 
 def longest_run(flags: np.ndarray) -> int:
@@ -93,13 +99,15 @@ def longest_run(flags: np.ndarray) -> int:
 
 
 def inner_gap_frame(position, angle, geom: JBoxGeometry, tow: TowShape, bed_height_m: float,
-                    station_m: float | None = None, contact_tol_m: float | None = None) -> dict:
+                    station_m: float | None = None, contact_tol_m: float | None = None,
+                    min_fill: float = 0.1) -> dict:
     """Gap along the inner wall in one frame.
 
     position (n, 2) m, angle (n,) rad; bed_height_m: top of the outlet bed at the inner wall
-    (m; NaN or <= 0 leaves the outlet part out). Returns fraction_of_bend, fraction_of_outlet,
-    fraction_of_wall (NaN where that part is mostly empty), max_m, longest_m, and per-station
-    u_m (K,), clearance_m (K,) (inf where empty).
+    (m; NaN or <= 0 leaves the outlet part out); min_fill: least tow area fraction of a
+    station's cross-section for the station to count as filled. Returns fraction_of_bend,
+    fraction_of_outlet, fraction_of_wall (NaN where that part is mostly empty), max_m,
+    longest_m, and per-station u_m (K,), clearance_m (K,) (inf where empty).
     """
     ds = max(tow.segment_length_m, 2.0 * tow.thickness_m) if station_m is None else station_m
     tol = tow.thickness_m if contact_tol_m is None else contact_tol_m
@@ -110,8 +118,12 @@ def inner_gap_frame(position, angle, geom: JBoxGeometry, tow: TowShape, bed_heig
     top = min(max(top, 0.0), geom.outlet_height_m)
     n_out = int(math.floor(top / ds_b))
     pts = sample_points(position, angle, tow.segment_length_m, POINTS_PER_SEGMENT)
-    c = clearance_kernel(pts, a, geom.b, ds_b, n_bend, n_out, tow.radius_m, tow.thickness_m)
-    present = np.isfinite(c)
+    c, cnt = clearance_kernel(pts, a, geom.b, ds_b, n_bend, n_out, tow.radius_m,
+                              tow.thickness_m)
+    # tow area in each station's cross-section against the area of the cross-section
+    fill = cnt * (tow.area_m2 / POINTS_PER_SEGMENT) / (ds_b * geom.width_m)
+    present = np.isfinite(c) & (fill >= min_fill)
+    c = np.where(present, c, np.inf)
     gap = present & (c > tol)
 
     def frac(sl):
