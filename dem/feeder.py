@@ -48,6 +48,7 @@ class ChainFeeder:
         lateral_jitter_m_per_s: float = 0.0,
         on_release: Callable[[int, float], None] | None = None,
         max_segments: int | None = None,
+        first_id: int = 0,
     ) -> None:
         self.world = world
         self.path = path
@@ -63,11 +64,13 @@ class ChainFeeder:
         self.max_segments = max_segments
         self.ell = world.chain.segment_length_m
         self.current: int | None = None  # id of the segment in the nozzle
-        self.released = 0  # number of segments released (ids 0 .. released-1)
+        self.first_id = first_id  # ids below it were placed by the caller
+        self.released = first_id  # segments released or placed (ids 0 .. released-1)
         self.stopped = False
 
     def fed_length_m(self, time_s: float) -> float:
-        return self.speed * time_s
+        """Length fed by ``time_s``, counted from the first id this feeder makes."""
+        return self.speed * time_s + self.first_id * self.ell
 
     def _tail_target(self, time_s: float, k: int) -> np.ndarray:
         return np.asarray(self.path(time_s)) + self.dir * (self.fed_length_m(time_s) - k * self.ell)
@@ -91,7 +94,7 @@ class ChainFeeder:
         """
         w = self.world
         if self.current is None:
-            self._start(0, time_s, dt_s)
+            self._start(self.first_id, time_s, dt_s)
         while not self.stopped and self.fed_length_m(time_s) >= (self.current + 1) * self.ell:
             if self.max_segments is not None and self.current + 1 >= self.max_segments:
                 self.stopped = True

@@ -156,6 +156,27 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_record(args) -> int:
+    from plaiting.recording_runfile import record_from_runfile
+
+    if not os.path.exists(args.run) and not os.path.exists(args.run + ".partial"):
+        raise InputError("run file not found", args.run, "check the path")
+    _check_output(args.output, args.force)
+    info = record_from_runfile(args.run, args.output, overlays=args.overlays)
+    if not args.quiet:
+        print(f"{info['n_frames']} frames -> {info['rrd_path']} ({info['bytes'] / 1e6:.1f} MB)")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from plaiting.recording_runfile import view
+
+    if not os.path.exists(args.path) and not os.path.exists(args.path + ".partial"):
+        raise InputError("file not found", args.path, "give a RUN.rrd or RUN.h5")
+    view(args.path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="jbox", description="2D DEM of a plaited tow in a J-box.")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -180,6 +201,26 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--json", action="store_true", help="print JSON")
     a.add_argument("--only", nargs="+", metavar="NAME", help="only these analysers")
     a.set_defaults(func=cmd_analyse)
+
+    rc = sub.add_parser("record", help="make a Rerun recording from a run file")
+    rc.add_argument("run", help="run file (RUN.h5, or a killed run's RUN.h5.partial)")
+    rc.add_argument("-o", "--output", required=True, help="recording to write (RUN.rrd)")
+    rc.add_argument("--overlays", action="store_true",
+                    help="compute bed surface, tilt line and inner gap for every frame")
+    rc.add_argument("--force", action="store_true", help="overwrite an existing recording")
+    rc.add_argument("--quiet", action="store_true", help="no summary")
+    rc.set_defaults(func=cmd_record)
+
+    v = sub.add_parser("view", help="open a recording (or a run file) in the Rerun viewer")
+    v.add_argument("path", help="RUN.rrd, or RUN.h5 (recorded next to it first)")
+    v.set_defaults(func=cmd_view)
+
+    try:
+        from plaiting.validation.cli import add_validate_parser
+    except ImportError:
+        add_validate_parser = None
+    if add_validate_parser is not None:
+        add_validate_parser(sub)
 
     b = sub.add_parser("bench", help="throughput of the run loop against bare space.step")
     b.add_argument("--json", action="store_true", help="print JSON")

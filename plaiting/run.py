@@ -26,7 +26,7 @@ import numpy as np
 import pymunk
 
 from dem.chain import joint_gaps
-from dem.guards import GuardState, StabilityError
+from dem.guards import GuardLimits, GuardState, StabilityError
 from dem.io.runfile import SERIES_NAMES, RunFileWriter, WallPolyline
 from dem.triggers import EveryInterval
 from plaiting.geometry import WALL_PARTS
@@ -90,10 +90,16 @@ def execute(
     *,
     progress: bool = False,
     recorder=None,
+    scene: Scene | None = None,
+    guard_limits: GuardLimits | None = None,
 ) -> RunResult:
-    """Run ``model`` to ``out_path`` (written as ``out_path.partial`` until closed)."""
+    """Run ``model`` to ``out_path`` (written as ``out_path.partial`` until closed).
+
+    ``scene``: a scene already built from ``model`` (benchmarks pre-fill one); default: built
+    here.
+    """
     scn = model.scenario
-    scene = build_scene(model)
+    scene = scene if scene is not None else build_scene(model)
     world, feeder, puller = scene.world, scene.feeder, scene.puller
     chain = model.chain
     dt = model.solver.dt_s
@@ -115,7 +121,7 @@ def execute(
         },
         with_contacts=scn.outputs.contacts,
     )
-    guards = GuardState()
+    guards = GuardState(guard_limits) if guard_limits else GuardState()
     series = {k: [] for k in SERIES_NAMES}
     m_seg, i_seg = chain.segment_mass_kg, chain.segment_moment_kg_m2
     v_src = model.max_speed_m_per_s + 3 * model.jitter_m_per_s
