@@ -39,10 +39,10 @@ MIN_LINK_MASS_KG = 1e-3
 DEFAULTS = {
     "friction": 0.3,            # disc-chain mu
     "wrap_deg": 180.0,          # wrap angle theta
-    "radius_m": 0.1,            # cylinder radius R
-    "load_N": 1.0,              # force on the slack end
+    "radius_m": 0.2,            # cylinder radius R (r / R = 0.25 %: a thin rope)
+    "load_N": 0.1,              # force on the slack end (T_hi = 4.3 N at mu theta = 3.8)
     "segment_length_m": 0.01,   # link length (1 cm, as the default tow)
-    "thickness_m": 0.004,       # link thickness (capsule diameter)
+    "thickness_m": 0.001,       # link thickness (capsule diameter): thin, see thick_expected
     "linear_density_kg_per_m": 0.33,  # link mass = 3.3 g
     "pull_speed_m_per_s": 0.02,  # slow pull of the tight end
     "settle_time_s": 0.2,       # anchor at rest while the load takes up the slack
@@ -102,7 +102,6 @@ def run(scn: ScenarioDef, where: str = "capstan") -> dict:
     n_lo = int(math.ceil(pull / ell)) + 6  # the slack tail never reaches the disc
     n_hi = 4
     joints, n_arc = _path(theta, R + 0.5 * thick, ell, n_lo, n_hi)
-    t_lo_dir = None
     # exact tail directions for the requested wrap: the load and the pull set theta
     mid = math.pi / 2
     a_lo, a_hi = mid - 0.5 * theta, mid + 0.5 * theta
@@ -160,6 +159,9 @@ def run(scn: ScenarioDef, where: str = "capstan") -> dict:
         "T_hi_std_N": float(np.std(hi)), "T_lo_std_N": float(np.std(lo)),
         "links": n_seg, "arc_links_initial": n_arc, "disc_contacts_end": on_disc,
         "discrete_expected": discrete_ratio(mu, theta, max(on_disc, 1)),
+        # (derived) a chain of thickness 2r without bending stiffness: the tension acts on the
+        # axis at R + r, friction on the surface at R; moment balance gives e^(mu theta R/(R+r))
+        "thick_expected": math.exp(mu * theta * R / (R + 0.5 * thick)),
         "link_mass_kg": chain.segment_mass_kg,
         "finite": bool(np.all(np.isfinite(snap["position_m"]))),
         "steps": n_settle + n_pull,
