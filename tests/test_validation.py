@@ -90,7 +90,8 @@ CAPSTAN_CASES = [  # (mu, wrap_deg, solver overrides): high ratios need a small 
     (0.3, 180, []),
     (0.6, 90, []),
     (0.1, 360, ["solver.dt_s=0.0005", "solver.iterations=20"]),
-    (0.3, 270, ["solver.dt_s=0.0005", "solver.iterations=20"]),
+    # 0.3 at 270 deg misses at dt 0.5 ms (3.1 %: T_hi fluctuates by 60 % of its mean)
+    (0.3, 270, ["solver.dt_s=0.00025", "solver.iterations=50"]),
     (0.6, 360, ["solver.dt_s=0.00025", "solver.iterations=50"]),
 ]
 

@@ -39,7 +39,7 @@ DEFAULTS = {
     "length_m": 0.2,            # chain length (link = length / N)
     "thickness_m": 0.004,       # capsule diameter (no contacts in this scene)
     "linear_density_kg_per_m": 0.33,
-    "settle_time_s": 2.0,       # simulated settling time
+    "settle_time_s": 5.0,       # simulated settling time (2 s leaves 4e-4 rad of sway)
     "average_time_s": 0.2,      # pin forces and angles averaged over the last part
     "damping": 0.01,            # velocity kept per second while settling
 }
