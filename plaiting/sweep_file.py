@@ -1,0 +1,255 @@
+"""Sweep files: a base scenario, the parameters to vary, the seeds, the analyses to collect.
+
+A sweep file is TOML with one ``[sweep]`` table::
+
+    [sweep]
+    base = "../default.toml"     # scenario file, relative to this sweep file
+    seeds = 3                    # N (seeds 1..N) or an explicit list [1, 7, 9]
+    mode = "grid"                # "grid": every combination; "list": the i-th values together
+    analyses = ["bed_tilt", "inner_gap", "residence"]   # process analysers to run per run
+
+    [sweep.parameters]           # any scenario key, "section.key" = [values ...]
+    "puller.speed_m_per_min" = [27.0, 30.0, 33.0]
+    "emitter.period_s" = [4.0, 5.4]
+
+    [sweep.set]                  # fixed overrides applied to every run (optional)
+    "run.sim_time_s" = 60.0
+
+Validation happens in two stages, both before any run starts: the sweep table itself
+(pydantic, unknown keys rejected with the nearest valid name), then every run's scenario
+(base + ``[sweep.set]`` + its parameter values + ``run.seed``) through
+:func:`plaiting.scenario.load` and :func:`plaiting.model.compile_model`, so a value out of
+range or an unstable step is one :class:`~plaiting.errors.InputError` naming the sweep file,
+the parameter and its value. ``mass_balance``, ``stability`` and ``run`` are always collected.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from plaiting.errors import InputError, nearest
+
+ALWAYS = ("mass_balance", "stability", "run")
+DEFAULT_ANALYSES = ["bed_tilt", "inner_gap", "residence", "layer_order", "density_profile"]
+MAX_NAME = 150  # longest run-file stem before the parameters are replaced by a hash
+
+
+class SweepDef(BaseModel):
+    """The ``[sweep]`` table (see the module docstring)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    base: str = Field(description="base scenario file, relative to the sweep file")
+    seeds: int | list[int] = Field(1, description="number of seeds (1..N) or a list of seeds")
+    mode: Literal["grid", "list"] = Field("grid", description="grid: every combination of "
+                                          "the parameter values; list: the i-th values of "
+                                          "every parameter together")
+    parameters: dict[str, list[Any]] = Field(default_factory=dict, description="scenario key "
+                                             "'section.key' -> list of values")
+    analyses: list[str] = Field(default_factory=lambda: list(DEFAULT_ANALYSES),
+                                description="process analysers collected per run")
+    set: dict[str, Any] = Field(default_factory=dict, description="fixed overrides for "
+                                "every run, 'section.key' -> value")
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v):
+        if isinstance(v, int):
+            if v < 1:
+                raise ValueError("seeds must be at least 1")
+        else:
+            if not v:
+                raise ValueError("the seed list is empty")
+            if any(s < 0 for s in v) or len(set(v)) != len(v):
+                raise ValueError("seeds must be distinct and >= 0")
+        return v
+
+    @field_validator("parameters")
+    @classmethod
+    def _params(cls, v):
+        for key, values in v.items():
+            if "." not in key:
+                raise ValueError(f"parameter '{key}' is not 'section.key'")
+            if not values:
+                raise ValueError(f"parameter '{key}' has no values")
+            if any(isinstance(x, dict | list) for x in values):
+                raise ValueError(f"parameter '{key}': values must be scalars")
+        return v
+
+    @property
+    def seed_list(self) -> list[int]:
+        return list(range(1, self.seeds + 1)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: its parameter values, seed, overrides and file name."""
+
+    index: int
+    params: dict[str, Any]
+    seed: int
+    overrides: tuple[str, ...]
+    name: str  # file stem, safe on every file system
+
+
+@dataclass
+class SweepPlan:
+    """A validated sweep: the definition, where it came from, and every run."""
+
+    path: Path
+    base: Path
+    sweep: SweepDef
+    text: str
+    runs: list[RunSpec] = field(default_factory=list)
+
+    @property
+    def param_keys(self) -> list[str]:
+        return list(self.sweep.parameters)
+
+
+def _toml_literal(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(v)
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "x"
+
+
+def run_name(params: dict[str, Any], seed: int) -> str:
+    """File stem of a run: ``section.key-value__...__seed-N`` (a hash when too long)."""
+    parts = [f"{k}-{_safe(str(v))}" for k, v in params.items()]
+    stem = "__".join(parts + [f"seed-{seed}"])
+    if len(stem) > MAX_NAME:
+        h = hashlib.sha1("__".join(parts).encode()).hexdigest()[:12]
+        stem = f"run-{h}__seed-{seed}"
+    return stem
+
+
+def _pydantic_error(err: ValidationError, where: str) -> InputError:
+    e = err.errors()[0]
+    loc = [str(p) for p in e["loc"]]
+    key = "sweep." + ".".join(loc) if loc else "sweep"
+    if e["type"] == "extra_forbidden":
+        return InputError(f"unknown key '{key}'", where,
+                          nearest(loc[-1], list(SweepDef.model_fields)))
+    if e["type"] == "missing":
+        desc = SweepDef.model_fields[loc[0]].description if loc[0] in SweepDef.model_fields \
+            else ""
+        return InputError(f"missing key '{key}'", where, f"add it ({desc})")
+    msg = e["msg"].removeprefix("Value error, ")
+    desc = SweepDef.model_fields[loc[0]].description if loc and loc[0] in SweepDef.model_fields \
+        else ""
+    return InputError(f"invalid value for {key}", where, msg + (f" ({desc})" if desc else ""))
+
+
+def _combinations(sw: SweepDef, where: str) -> list[dict[str, Any]]:
+    keys = list(sw.parameters)
+    if not keys:
+        return [{}]
+    if sw.mode == "grid":
+        return [dict(zip(keys, vals, strict=True))
+                for vals in itertools.product(*(sw.parameters[k] for k in keys))]
+    lengths = {k: len(v) for k, v in sw.parameters.items()}
+    if len(set(lengths.values())) != 1:
+        raise InputError("list mode needs parameter lists of one length", f"{where}, "
+                         f"sweep.parameters {lengths}",
+                         "give every parameter the same number of values, or use mode = 'grid'")
+    n = next(iter(lengths.values()))
+    return [{k: sw.parameters[k][i] for k in keys} for i in range(n)]
+
+
+def load_sweep(path: str | Path, validate_runs: bool = True) -> SweepPlan:
+    """Read and validate a sweep file and every run it makes; raises InputError.
+
+    ``validate_runs``: also load and compile every run's scenario (the default; cheap).
+    """
+    from plaiting.analysis.process import ANALYSERS
+
+    p = Path(path)
+    where = str(p)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise InputError("sweep file not found", where, "check the path") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read sweep file ({exc.__class__.__name__})", where,
+                         "check the file is readable TOML text") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {exc}", where, "fix the TOML syntax") from None
+    extra = [k for k in raw if k != "sweep"]
+    if "sweep" not in raw:
+        raise InputError("no [sweep] table", where, "put the sweep keys under [sweep]")
+    if extra:
+        raise InputError(f"unknown table '{extra[0]}'", where,
+                         "a sweep file has one [sweep] table (with [sweep.parameters] and "
+                         "[sweep.set] inside it)")
+    try:
+        sw = SweepDef.model_validate(raw["sweep"])
+    except ValidationError as err:
+        raise _pydantic_error(err, where) from None
+    bad = [a for a in sw.analyses if a not in ANALYSERS and a not in ALWAYS]
+    if bad:
+        raise InputError(f"unknown analyser '{bad[0]}'", f"{where}, sweep.analyses",
+                         nearest(bad[0], list(ANALYSERS)))
+    base = (p.parent / sw.base).resolve()
+    if not base.is_file():
+        raise InputError("base scenario not found", f"{where}, sweep.base = {sw.base!r}",
+                         f"give a scenario path relative to the sweep file ({base})")
+    fixed = [f"{k}={_toml_literal(v)}" for k, v in sw.set.items()]
+    clash = set(sw.set) & set(sw.parameters)
+    if clash:
+        raise InputError(f"key '{sorted(clash)[0]}' is both swept and fixed", where,
+                         "remove it from [sweep.set] or from [sweep.parameters]")
+    if "run.seed" in sw.parameters or "run.seed" in sw.set:
+        raise InputError("run.seed is set by the sweep", where, "use sweep.seeds instead")
+    plan = SweepPlan(p, base, sw, text)
+    seen: dict[str, int] = {}
+    for combo in _combinations(sw, where):
+        for seed in sw.seed_list:
+            ov = tuple(fixed + [f"{k}={_toml_literal(v)}" for k, v in combo.items()]
+                       + [f"run.seed={seed}"])
+            name = run_name(combo, seed)
+            if name in seen:
+                raise InputError(f"two runs share the file name '{name}'", where,
+                                 "remove the repeated parameter value")
+            seen[name] = len(plan.runs)
+            plan.runs.append(RunSpec(len(plan.runs), combo, seed, ov, name))
+    if validate_runs:
+        for spec in plan.runs:
+            validate_run(plan, spec)
+    return plan
+
+
+def validate_run(plan: SweepPlan, spec: RunSpec):
+    """Load and compile one run's scenario; InputError names the sweep, the values, the fix."""
+    from plaiting.model import compile_model
+    from plaiting.scenario import load
+
+    label = ", ".join(f"{k} = {v!r}" for k, v in spec.params.items()) or "no parameters"
+    try:
+        scn = load(plan.base, list(spec.overrides))
+        if scn.tow is None or scn.emitter is None:
+            raise InputError("a run needs [tow] and [emitter] sections", str(plan.base),
+                             "use a J-box scenario as sweep.base")
+        return compile_model(scn)
+    except InputError as exc:
+        raise InputError(exc.what, f"{plan.path}, run {label}, seed {spec.seed}; "
+                         f"{exc.where}", exc.fix) from None
+
+
+__all__ = ["SweepDef", "RunSpec", "SweepPlan", "load_sweep", "validate_run", "run_name",
+           "ALWAYS", "DEFAULT_ANALYSES"]
