@@ -161,7 +161,13 @@ def compile_model(scn: ScenarioDef) -> Model:
             y = geometry.inlet_height_m + e.drop_height_m
         else:
             x_lo, x_hi, y = -0.5, 0.5, e.drop_height_m
-        arm = ArmPath(x_lo, x_hi, y, e.period_s, float(arm_phase), e.enabled)
+        period = e.period_s
+        if e.arm_speed_ratio is not None:
+            period = 2.0 * (x_hi - x_lo) / (e.arm_speed_ratio * e.speed_m_per_min / 60.0)
+        arm = ArmPath(x_lo, x_hi, y, period, float(arm_phase), e.enabled,
+                      inner_dwell=e.inner_dwell_fraction,
+                      modulation_amplitude_m=e.modulation_amplitude_m,
+                      modulation_frequency_hz=e.modulation_frequency_hz)
     if scn.puller is not None and scn.puller.enabled and geometry is not None:
         p = scn.puller
         lam = scn.tow.linear_density_kg_per_m if scn.tow else 0.3

@@ -156,6 +156,9 @@ def execute(
             if puller is not None:
                 if puller.started_at is None and step % check_every == 0 and step > 0:
                     puller.maybe_start(t, world.snapshot())
+                if scene.controller is not None and puller.started_at is not None \
+                        and scene.controller.due(t):
+                    puller.speed = scene.controller.sample(t, _bed_tilt(scene))
                 puller.blocked_by = feeder.current if feeder is not None else None
                 pulled_now = puller.update(t, dt)
                 for k in pulled_now:
@@ -195,6 +198,8 @@ def execute(
         if series["time_s"]:
             writer.append_series(series)
         writer.write_tow(**scene.record.arrays(chain.segment_length_m, model.crimp))
+        if scene.controller is not None:
+            writer.write_table("controller", scene.controller.log)
         writer.f.attrs["guards"] = json.dumps(guards.summary())
         writer.f.attrs["wall_s"] = wall
         writer.f.attrs["steps"] = step
@@ -229,6 +234,18 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
         return
     guards.check_frame(step, stats["joint_gap_max_m"] / ell, stats["overlap_max_m"] / thick,
                        stats["overlap_p99_m"] / thick, escaped)
+
+
+def _bed_tilt(scene: Scene) -> float:
+    """The true bed tilt now (degrees, NaN without a bed), as the tilt sensor sees it."""
+    from plaiting.analysis.bed_tilt import bed_tilt_frame
+    from plaiting.analysis.common import TowShape
+
+    snap = scene.world.snapshot()
+    c = scene.model.chain
+    tow = TowShape(c.segment_length_m, 2 * c.radius_m, c.segment_mass_kg)
+    return bed_tilt_frame(snap["position_m"], snap["angle_rad"], scene.model.geometry,
+                          tow)["deg"]
 
 
 def _progress_bar(total_s: float):

@@ -77,6 +77,16 @@ class EmitterDef(_Section):
     jitter_m_per_s: float = Field(0.02, ge=0, le=5.0, description="std of the lateral speed "
                                   "given to each segment at release (tow flutter; with the arm "
                                   "phase, what the seed changes)")
+    inner_dwell_fraction: float = Field(0.0, ge=0, le=0.8, description="variant: the arm "
+                                        "spends (1 + d) / 2 of each period on the inner half "
+                                        "of the sweep; 0 = even")
+    modulation_amplitude_m: float = Field(0.0, ge=0, le=1.0, description="variant: amplitude "
+                                          "of a sine added to the sweep; 0 = off")
+    modulation_frequency_hz: float = Field(0.0, ge=0, le=50.0, description="variant: its "
+                                           "frequency")
+    arm_speed_ratio: float | None = Field(None, gt=0, le=1.0, description="variant: arm tip "
+                                          "speed / feed speed; when set it replaces period_s "
+                                          "(t_p = 2 x sweep / (ratio U))")
 
 
 class PullerDef(_Section):
@@ -91,6 +101,24 @@ class PullerDef(_Section):
     max_force_N: float | None = Field(None, gt=0, description="most the nip pulls with before "
                                       "the tow slips in it; default 20 x the weight of tow "
                                       "the box holds")
+
+
+class ControllerDef(_Section):
+    """Variant: tilt feedback on pull-off. A sensor samples the bed tilt (as an ultrasonic
+    sensor would: its own period, Gaussian noise) and the nip speed is trimmed to
+    V = V0 clip(1 + kp e + ki integral(e), min_ratio, max_ratio), e = tilt - setpoint."""
+
+    enabled: bool = Field(True, description="false: the section is ignored")
+    sample_period_s: float = Field(1.0, gt=0, le=60.0, description="sensor sampling period")
+    noise_deg: float = Field(0.5, ge=0, le=20.0, description="sensor noise std (degrees)")
+    setpoint_deg: float = Field(0.0, ge=-45, le=45, description="tilt to hold")
+    kp_per_deg: float = Field(0.02, ge=-1.0, le=1.0, description="proportional gain: "
+                              "fractional speed change per degree of error (sign: positive "
+                              "pulls faster when the outer side is higher)")
+    ki_per_deg_s: float = Field(0.0, ge=-1.0, le=1.0, description="integral gain per "
+                                "degree-second")
+    min_ratio: float = Field(0.8, gt=0, le=1.0, description="lowest V / V0")
+    max_ratio: float = Field(1.2, ge=1.0, le=3.0, description="highest V / V0")
 
 
 class SolverSettings(_Section):
@@ -134,6 +162,7 @@ class ScenarioDef(_Section):
     tow: TowDef | None = None
     emitter: EmitterDef | None = None
     puller: PullerDef | None = None
+    controller: ControllerDef | None = None
     solver: SolverSettings = SolverSettings()
     run: RunDef = RunDef()
     outputs: OutputsDef = OutputsDef()
@@ -148,6 +177,8 @@ class ScenarioDef(_Section):
         t, j = self.tow, self.jbox
         if self.emitter is not None and (t is None):
             raise ValueError("tow|an [emitter] needs a [tow] section|add a [tow] section")
+        if self.controller is not None and self.puller is None:
+            raise ValueError("controller|a [controller] trims the puller|add a [puller] section")
         if self.puller is not None and j is None:
             raise ValueError("puller|a [puller] needs a [jbox] section|add a [jbox] section")
         if t is not None:
@@ -181,6 +212,7 @@ SECTIONS: dict[str, type[_Section]] = {
     "tow": TowDef,
     "emitter": EmitterDef,
     "puller": PullerDef,
+    "controller": ControllerDef,
     "solver": SolverSettings,
     "run": RunDef,
     "outputs": OutputsDef,

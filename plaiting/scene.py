@@ -13,6 +13,7 @@ import numpy as np
 
 from dem.feeder import ChainFeeder
 from dem.world import World
+from plaiting.controller import TiltController, make_controller
 from plaiting.geometry import WALL_PARTS
 from plaiting.model import Model
 from plaiting.puller import Puller
@@ -44,6 +45,7 @@ class Scene:
     puller: Puller | None
     record: TowRecord
     walls_face: dict[str, np.ndarray]
+    controller: TiltController | None = None
 
 
 def build_scene(model: Model) -> Scene:
@@ -97,4 +99,8 @@ def build_scene(model: Model) -> Scene:
             p.max_force_N,
             p.min_segments,
         )
-    return Scene(model, world, feeder, puller, record, faces)
+    controller = None
+    c = model.scenario.controller
+    if c is not None and c.enabled and puller is not None:
+        controller = make_controller(c, model.puller.speed_m_per_s, model.scenario.run.seed)
+    return Scene(model, world, feeder, puller, record, faces, controller)

@@ -34,6 +34,8 @@ Layout, ``schema_version`` 1 (all SI; readable with plain h5py, no jbox needed):
                             (force on b by a)
     /series/<name>          (T,) float64 per-step scalars: time_s, n_segments, arm_x_m,
                             kinetic_energy_J, pull_force_N, emitted_m, pulled_m
+    /controller/ (optional) the tilt controller's samples: time_s, tilt_measured_deg,
+                            speed_ratio (nip speed / its base value)
 
 Per-frame and per-step datasets are chunked and resizable. The file is written under a
 temporary name (``<name>.partial``) and flushed after every frame, so a killed run leaves a
@@ -226,6 +228,15 @@ class RunFileWriter:
                 for name in ("point_m", "normal", "force_N"):
                     _append(c[name], np.asarray(contacts[name], np.float32).reshape(k, 2))
             self._n_contacts += k
+
+    def write_table(self, name: str, columns: dict[str, list]) -> None:
+        """Write (replace) a small group of equal-length 1-D columns, e.g. controller actions."""
+        g = self.f.require_group(name)
+        for k, v in columns.items():
+            a = np.asarray(v, dtype=np.float64)
+            if k in g:
+                del g[k]
+            g.create_dataset(k, data=a)
 
     def append_series(self, columns: dict[str, np.ndarray]) -> None:
         """Append buffered per-step scalars; every name in SERIES_NAMES, equal lengths."""

@@ -1,0 +1,80 @@
+"""Tilt feedback on pull-off: a sensor reads the outlet bed's tilt, a PI law trims the nip.
+
+The sensor samples every ``sample_period_s`` of simulated time, as an ultrasonic sensor over
+the bed would: it sees the bed tilt of the current state (the same analyser ``jbox analyse``
+uses, :func:`plaiting.analysis.bed_tilt.bed_tilt_frame`) plus Gaussian noise of
+``noise_deg``. With error ``e = tilt - setpoint`` the nip speed is
+
+    V = V0 * clip(1 + kp e + ki I, min_ratio, max_ratio),    I = sum of e * sample period,
+
+and the integral stops growing while the output is saturated (anti-windup). With no bed to
+read (NaN tilt) the speed is held. Every sample is kept (time, measured tilt, speed ratio)
+for the run file's ``/controller`` group. The law itself (:class:`TiltLaw`) is a pure object
+over numbers, tested on synthetic tilt signals.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class TiltLaw:
+    """PI law on tilt error; ``step(e, dt) -> ratio`` (V / V0)."""
+
+    kp_per_deg: float
+    ki_per_deg_s: float
+    min_ratio: float
+    max_ratio: float
+    integral: float = 0.0
+    ratio: float = 1.0
+
+    def step(self, error_deg: float, dt_s: float) -> float:
+        if not math.isfinite(error_deg):
+            return self.ratio  # no reading: hold
+        trial = self.integral + error_deg * dt_s
+        raw = 1.0 + self.kp_per_deg * error_deg + self.ki_per_deg_s * trial
+        ratio = min(max(raw, self.min_ratio), self.max_ratio)
+        if ratio == raw:  # integrate only while not saturated
+            self.integral = trial
+        self.ratio = ratio
+        return ratio
+
+
+@dataclass
+class TiltController:
+    """Samples the tilt on its own period and sets the puller's speed."""
+
+    law: TiltLaw
+    base_speed_m_per_s: float
+    sample_period_s: float
+    noise_deg: float
+    setpoint_deg: float
+    rng: np.random.Generator
+    next_sample_s: float = 0.0
+    log: dict = field(default_factory=lambda: {"time_s": [], "tilt_measured_deg": [],
+                                               "speed_ratio": []})
+
+    def due(self, time_s: float) -> bool:
+        return time_s >= self.next_sample_s
+
+    def sample(self, time_s: float, tilt_deg: float) -> float:
+        """Take one reading (true tilt + noise), update the law; returns the nip speed."""
+        measured = tilt_deg + (self.rng.normal(0.0, self.noise_deg) if self.noise_deg else 0.0)
+        ratio = self.law.step(measured - self.setpoint_deg, self.sample_period_s)
+        self.next_sample_s = time_s + self.sample_period_s
+        self.log["time_s"].append(time_s)
+        self.log["tilt_measured_deg"].append(measured)
+        self.log["speed_ratio"].append(ratio)
+        return ratio * self.base_speed_m_per_s
+
+
+def make_controller(section, base_speed_m_per_s: float, seed: int) -> TiltController:
+    """From a validated ``[controller]`` section (plaiting.scenario.ControllerDef)."""
+    law = TiltLaw(section.kp_per_deg, section.ki_per_deg_s, section.min_ratio,
+                  section.max_ratio)
+    return TiltController(law, base_speed_m_per_s, section.sample_period_s, section.noise_deg,
+                          section.setpoint_deg, np.random.default_rng([seed, 2]))

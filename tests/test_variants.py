@@ -1,0 +1,114 @@
+"""Process variants: the arm's path and speed against their formulas; the tilt controller's
+response to synthetic tilt signals, limits respected; variants off cost nothing."""
+
+from __future__ import annotations
+
+import math
+
+import h5py
+import numpy as np
+import pytest
+
+from plaiting.controller import TiltController, TiltLaw
+from plaiting.emitter import ArmPath
+from plaiting.model import compile_model
+from plaiting.scenario import load
+
+
+def _path(arm: ArmPath, t_end: float, n: int = 200001):
+    t = np.linspace(0.0, t_end, n)
+    return t, np.array([arm.x(s) for s in t])
+
+
+def test_inner_dwell_time_and_speeds():
+    L, tp, d = 0.5, 9.1, 0.4
+    arm = ArmPath(-0.7, -0.2, 4.0, tp, 0.0, inner_dwell=d)
+    t, x = _path(arm, 10 * tp)
+    inner = x > -0.45
+    frac = np.mean(inner)
+    assert abs(frac - (1 + d) / 2) < 2e-3  # (1 + d) / 2 of the time on the inner half
+    v = np.abs(np.diff(x)) / np.diff(t)
+    mid = 0.5 * (x[1:] + x[:-1])
+    v_in = np.median(v[mid > -0.40])
+    v_out = np.median(v[mid < -0.50])
+    assert math.isclose(v_in, 2 * L / ((1 + d) * tp), rel_tol=1e-6)
+    assert math.isclose(v_out, 2 * L / ((1 - d) * tp), rel_tol=1e-6)
+    assert x.min() >= -0.7 - 1e-12 and x.max() <= -0.2 + 1e-12
+    # continuous: no jumps larger than the fastest speed allows
+    assert np.max(np.abs(np.diff(x))) <= v_out * (t[1] - t[0]) * (1 + 1e-6)
+
+
+def test_modulation_adds_a_clipped_sine():
+    arm0 = ArmPath(-0.7, -0.2, 4.0, 9.1, 0.1)
+    arm = ArmPath(-0.7, -0.2, 4.0, 9.1, 0.1, modulation_amplitude_m=0.02,
+                  modulation_frequency_hz=2.0)
+    for s in np.linspace(0.5, 8.0, 40):
+        expect = min(max(arm0.x(s) + 0.02 * math.sin(2 * math.pi * 2.0 * s), -0.7), -0.2)
+        assert math.isclose(arm.x(s), expect, abs_tol=1e-12)
+
+
+def test_arm_speed_ratio_sets_the_period(small_scenario):
+    m = compile_model(load(small_scenario, ["emitter.arm_speed_ratio=0.5"]))
+    assert math.isclose(m.arm.tip_speed_m_per_s, 0.5 * m.feed_speed_m_per_s, rel_tol=1e-12)
+    m0 = compile_model(load(small_scenario))
+    assert m0.arm.inner_dwell == 0 and m0.arm.modulation_amplitude_m == 0
+    assert m0.scenario.controller is None
+
+
+def test_law_proportional_response_and_limits():
+    law = TiltLaw(kp_per_deg=0.05, ki_per_deg_s=0.0, min_ratio=0.8, max_ratio=1.2)
+    assert math.isclose(law.step(2.0, 1.0), 1.1)
+    assert math.isclose(law.step(-2.0, 1.0), 0.9)
+    assert law.step(10.0, 1.0) == 1.2 and law.step(-10.0, 1.0) == 0.8
+    assert law.step(float("nan"), 1.0) == 0.8  # no reading: hold
+
+
+def test_law_integral_removes_a_steady_error_and_does_not_wind_up():
+    law = TiltLaw(kp_per_deg=0.0, ki_per_deg_s=0.01, min_ratio=0.5, max_ratio=1.5)
+    ratios = [law.step(1.0, 1.0) for _ in range(30)]
+    np.testing.assert_allclose(ratios[:5], 1 + 0.01 * np.arange(1, 6))
+    for _ in range(200):
+        law.step(5.0, 1.0)  # saturates at 1.5
+    assert law.ratio == 1.5
+    # anti-windup: the integral stopped at saturation, so one reversed error moves it at once
+    assert law.step(-5.0, 1.0) < 1.5
+
+
+def test_controller_samples_on_its_period_with_noise():
+    law = TiltLaw(0.02, 0.0, 0.8, 1.2)
+    c = TiltController(law, 0.5, 1.0, 0.5, 0.0, np.random.default_rng(0))
+    speeds = []
+    t = 0.0
+    while t < 100.0:
+        if c.due(t):
+            speeds.append(c.sample(t, 3.0))
+        t += 0.01
+    assert len(c.log["time_s"]) == 100
+    assert np.allclose(np.diff(c.log["time_s"]), 1.0, atol=0.011)
+    meas = np.array(c.log["tilt_measured_deg"])
+    assert abs(meas.mean() - 3.0) < 0.15 and abs(meas.std() - 0.5) < 0.1
+    assert all(0.8 * 0.5 <= v <= 1.2 * 0.5 for v in speeds)
+
+
+def test_controller_actions_are_recorded_in_the_run_file(small_scenario, tmp_path):
+    from plaiting.run import run_scenario
+
+    scn = load(small_scenario, ["controller.sample_period_s=0.2", "run.sim_time_s=1.0"])
+    out = tmp_path / "c.h5"
+    run_scenario(compile_model(scn), str(out))
+    with h5py.File(out) as f:
+        assert "controller" in f
+        n = f["controller/time_s"].shape[0]
+        assert f["controller/speed_ratio"].shape == (n,)
+        if n:
+            r = f["controller/speed_ratio"][:]
+            assert np.all((r >= 0.8) & (r <= 1.2))
+
+
+@pytest.mark.parametrize("key", ["emitter.inner_dwell_fraction=0.9",
+                                 "emitter.arm_speed_ratio=1.5", "controller.min_ratio=0"])
+def test_variant_ranges_are_validated(small_scenario, key):
+    from plaiting.errors import InputError
+
+    with pytest.raises(InputError):
+        load(small_scenario, [key])
