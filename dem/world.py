@@ -211,6 +211,33 @@ class World:
     def segment_local_to_world(self, seg_id: int, local: tuple[float, float]) -> np.ndarray:
         return np.array(self._bodies[seg_id].local_to_world(local))
 
+    def set_segment_group(self, seg_id: int, group: int, *, collide: bool = True) -> None:
+        """Put segment ``seg_id`` in pymunk shape group ``group`` (shapes of one nonzero group
+        never touch each other); ``collide=False`` makes it touch nothing at all."""
+        self._shapes[seg_id].filter = pymunk.ShapeFilter(
+            group=group, categories=TOW_CATEGORY,
+            mask=pymunk.ShapeFilter.ALL_MASKS() if collide else 0)
+
+    def apply_force(
+        self, seg_id: int, force_N: tuple[float, float], point_m: tuple[float, float] | None = None
+    ) -> None:
+        """Add a world-frame force to segment ``seg_id`` at world point ``point_m`` (default its
+        centre) for the next pymunk step only (pymunk clears forces after every step: call it
+        before each substep, see :meth:`step`'s ``before_substep``)."""
+        b = self._bodies[seg_id]
+        b.apply_force_at_world_point(tuple(force_N), b.position if point_m is None else point_m)
+
+    def joint(self, seg_id: int):
+        """The pivot joining ``seg_id - 1`` to ``seg_id`` (an opaque handle for
+        :meth:`constraint_force_N`)."""
+        return self._pivot[seg_id]
+
+    def joint_force_magnitudes_N(self) -> tuple[np.ndarray, np.ndarray]:
+        """(joint ids (k,), force magnitude (k,) of each pivot over the last pymunk step)."""
+        ids = np.array(sorted(self._pivot), dtype=np.int64)
+        f = np.array([self._pivot[i].impulse for i in ids], dtype=float) / self.substep_dt
+        return ids, f
+
     # -- generic constraints to the world frame ------------------------------------------
     def add_anchor(self, position_m: tuple[float, float]) -> pymunk.Body:
         """A kinematic anchor body (for pullers, pins); returned handle is opaque to callers."""
@@ -255,10 +282,13 @@ class World:
         return float(handle.impulse) / self.substep_dt
 
     # -- stepping ---------------------------------------------------------------------------
-    def step(self) -> None:
-        """Advance one outer step (``substeps`` pymunk steps of dt / substeps)."""
+    def step(self, before_substep=None) -> None:
+        """Advance one outer step (``substeps`` pymunk steps of dt / substeps); the optional
+        ``before_substep()`` runs before each pymunk step (to apply forces)."""
         h = self.substep_dt
         for _ in range(self.solver.substeps):
+            if before_substep is not None:
+                before_substep()
             self.space.step(h)
 
     # -- state --------------------------------------------------------------------------------

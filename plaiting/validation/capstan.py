@@ -24,7 +24,6 @@ import math
 import time
 
 import numpy as np
-import pymunk
 
 from dem.chain import ChainDef
 from dem.world import World
@@ -112,24 +111,21 @@ def run(scn: ScenarioDef, where: str = "capstan") -> dict:
     world = World(sd, gravity_m_per_s2=(0.0, 0.0))
     world.set_chain(chain)
     world.add_wall_disc((0.0, 0.0), R, mu, part_index=0)
-    group = pymunk.ShapeFilter(group=1, categories=0b01, mask=pymunk.ShapeFilter.ALL_MASKS())
     n_seg = len(joints) - 1
     for i in range(n_seg):
         a, b = joints[i], joints[i + 1]
         c = 0.5 * (a + b)
         world.add_segment(i, (float(c[0]), float(c[1])),
                           math.atan2(b[1] - a[1], b[0] - a[0]), (0.0, 0.0))
-        world._shapes[i].filter = group  # no tow-on-tow contact (the tails cross at 360 deg)
+        world.set_segment_group(i, 1)  # no tow-on-tow contact (the tails cross at 360 deg)
         if i > 0:
             world.join(i, 0.0)
     head = joints[-1]
     anchor = world.add_anchor((float(head[0]), float(head[1])))
     pin = world.pin_to_anchor(anchor, n_seg - 1, (0.5 * ell, 0.0))
-    lo_joint = world._pivot[1]
-    lo_body = world._bodies[0]
+    lo_joint = world.joint(1)
     f_load = (-load * t_lo_dir).tolist()
 
-    h = world.substep_dt
     n_settle = int(round(p["settle_time_s"] / sd.dt_s))
     n_pull = int(round(p["pull_time_s"] / sd.dt_s))
     n_avg0 = n_settle + int(round((1 - p["average_fraction"]) * n_pull))
@@ -138,9 +134,7 @@ def run(scn: ScenarioDef, where: str = "capstan") -> dict:
     for step in range(n_settle + n_pull):
         if step == n_settle:
             anchor.velocity = tuple(p["pull_speed_m_per_s"] * t_hi_dir)
-        for _ in range(sd.substeps):
-            lo_body.apply_force_at_world_point(f_load, lo_body.position)
-            world.space.step(h)
+        world.step(lambda: world.apply_force(0, f_load))
         if step >= n_avg0:
             hi.append(world.constraint_force_N(pin))
             lo.append(world.constraint_force_N(lo_joint))

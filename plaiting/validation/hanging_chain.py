@@ -20,7 +20,6 @@ import math
 import time
 
 import numpy as np
-import pymunk
 
 from dem.chain import ChainDef, end_points, joint_gaps
 from dem.world import World
@@ -100,13 +99,12 @@ def run(scn: ScenarioDef, where: str = "hanging_chain") -> dict:
     world.space.damping = p["damping"]
     world.set_chain(chain)
     joints = _arc_joints(n, ell, span)
-    nofilter = pymunk.ShapeFilter(group=1, categories=0b01, mask=0)
     for i in range(n):
         a, b = joints[i], joints[i + 1]
         c = 0.5 * (a + b)
         world.add_segment(i, (float(c[0]), float(c[1])),
                           math.atan2(b[1] - a[1], b[0] - a[0]), (0.0, 0.0))
-        world._shapes[i].filter = nofilter  # nothing to touch
+        world.set_segment_group(i, 1, collide=False)  # nothing to touch
         if i > 0:
             world.join(i, 0.0)
     left = world.add_anchor((float(joints[0][0]), float(joints[0][1])))
