@@ -1,0 +1,433 @@
+"""Reports: an HTML page with PNG figures and the numbers behind them, for runs and sweeps.
+
+``write_report(inputs, out)`` picks the kind from its inputs:
+
+- one run file: snapshots of the box at chosen times (segments drawn from their centre and
+  axis angle, coloured by lay time; walls from /geometry/walls), bed tilt and inner gap
+  against time, bulk density along the centreline, the residence-time distribution and the
+  layer-order offsets (see :mod:`plaiting.analysis.process` for each metric);
+- several run files: a table of tilt statistics per run, and one run page per file;
+- a sweep folder (with summary.parquet / summary.csv, see :mod:`plaiting.sweep`): tilt
+  statistics per parameter value with 95 % intervals over seeds (:mod:`plaiting.report_sweep`).
+
+``OUT/index.html`` links PNGs beside it (relative paths, so the folder can be moved or
+zipped) and ``OUT/report.json`` holds every number plotted. A short text summary with
+numbers heads each page; figures of metrics a short run cannot give (no outlet bed yet,
+nothing pulled yet) say so in the figure and in a note, instead of failing.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from plaiting.errors import InputError
+from plaiting.report_stats import DEFAULT_THRESHOLD_DEG, tilt_stats
+
+RUN_ANALYSES = ["bed_tilt", "inner_gap", "density_profile", "residence", "layer_order"]
+N_SNAPSHOTS = 4
+
+
+# --- shared page pieces ----------------------------------------------------------------------
+
+def _mpl():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fmt(v, digits: int = 3, unit: str = "") -> str:
+    """A number for text: None / NaN as 'n/a'."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        s = f"{v:.{digits}g}"
+    else:
+        s = str(v)
+    return s + (f" {unit}" if unit else "")
+
+
+def no_data(ax, reason: str) -> None:
+    ax.text(0.5, 0.5, "no data:\n" + reason, ha="center", va="center", transform=ax.transAxes,
+            fontsize=9, wrap=True, color="0.3")
+
+
+def table_html(header: list[str], rows: list[list]) -> str:
+    th = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>"
+                   for r in rows)
+    return f"<table><tr>{th}</tr>{body}</table>"
+
+
+CSS = ("body{font-family:sans-serif;max-width:1100px;margin:1em auto;padding:0 1em;color:#222}"
+       "img{max-width:100%;border:1px solid #ddd;margin:.5em 0}"
+       "table{border-collapse:collapse;font-size:90%;margin:.5em 0}"
+       "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
+       ".summary{background:#f4f6f8;padding:.6em 1em;border-left:4px solid #4a7}"
+       ".note{color:#a55}")
+
+
+def page_html(title: str, summary: list[str], sections: list[tuple[str, str]],
+              notes: list[str] = ()) -> str:
+    """A whole page: title, summary lines, notes, then (heading, html body) sections."""
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+             f"</title><style>{CSS}</style></head><body><h1>{html.escape(title)}</h1>",
+             "<div class='summary'><ul>"
+             + "".join(f"<li>{html.escape(s)}</li>" for s in summary) + "</ul></div>"]
+    if notes:
+        parts.append("<p class='note'>" + "<br>".join(html.escape(n) for n in notes) + "</p>")
+    for head, body in sections:
+        parts.append(f"<h2>{html.escape(head)}</h2>{body}")
+    parts.append("<p><small>Numbers behind every figure: <a href='report.json'>report.json"
+                 "</a>.</small></p></body></html>")
+    return "\n".join(parts)
+
+
+def img(name: str, alt: str) -> str:
+    return f"<img src='{html.escape(name)}' alt='{html.escape(alt)}'>"
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o))
+
+
+def write_json(path: Path, obj) -> None:
+    def clean(x):
+        if isinstance(x, dict):
+            return {str(k): clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        return x
+
+    path.write_text(json.dumps(clean(obj), indent=1, default=_json_default))
+
+
+# --- one run ---------------------------------------------------------------------------------
+
+def run_metrics(path: Path, analyses: list[str] = RUN_ANALYSES) -> dict:
+    """The run file's stored analysis when it covers ``analyses``, else computed now."""
+    from plaiting.sweep import analyse_run, stored_metrics
+
+    m = stored_metrics(path, analyses)
+    return m if m is not None else analyse_run(path, analyses)
+
+
+def _snapshot_frames(times_s: np.ndarray, want: list[float] | None) -> list[int]:
+    if len(times_s) == 0:
+        return []
+    if want:
+        return sorted({int(np.argmin(np.abs(times_s - t))) for t in want})
+    k = min(N_SNAPSHOTS, len(times_s))
+    return sorted({int(round(x)) for x in np.linspace(0, len(times_s) - 1, k + 1)[1:]})
+
+
+def fig_snapshots(f, out: Path, times: list[float] | None) -> tuple[dict, str | None]:
+    """Box snapshots coloured by lay time; returns (numbers, note)."""
+    from matplotlib.collections import LineCollection
+
+    plt = _mpl()
+    fr = f["frames"]
+    t_all = fr["time_s"][:] if "time_s" in fr else np.zeros(0)
+    ks = _snapshot_frames(t_all, times)
+    laid = f["tow/laid_time_s"][:] if "tow" in f and "laid_time_s" in f["tow"] else np.zeros(0)
+    ell = float(f["tow"].attrs.get("segment_length_m", 0.01)) if "tow" in f else 0.01
+    walls = {n: ds[:] for n, ds in f["geometry/walls"].items()} if "geometry/walls" in f else {}
+    n = max(1, len(ks))
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 4.6), squeeze=False)
+    vmax = float(np.nanmax(laid)) if np.isfinite(laid).any() else 1.0
+    shown = []
+    lc = None
+    for ax, k in zip(axes[0], ks or [None], strict=False):
+        for pts in walls.values():
+            ax.plot(pts[:, 0], pts[:, 1], color="k", lw=1.2)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if k is None:
+            no_data(ax, "no frames in the file")
+            continue
+        s, c = int(fr["start"][k]), int(fr["count"][k])
+        ids = fr["seg_id"][s: s + c].astype(np.int64)
+        pos = fr["position_m"][s: s + c].astype(np.float64)
+        ang = fr["angle_rad"][s: s + c].astype(np.float64)
+        half = 0.5 * ell * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        segs = np.stack([pos - half, pos + half], axis=1)
+        colour = laid[np.clip(ids, 0, len(laid) - 1)] if len(laid) else np.zeros(len(ids))
+        lc = LineCollection(segs, array=colour, cmap="viridis", linewidths=1.0)
+        lc.set_clim(0.0, vmax)
+        ax.add_collection(lc)
+        ax.autoscale_view()
+        ax.set_title(f"t = {t_all[k]:.1f} s, {c} segments", fontsize=9)
+        shown.append({"frame": k, "time_s": float(t_all[k]), "n_segments": c})
+    if lc is not None:
+        fig.colorbar(lc, ax=axes[0].tolist(), shrink=0.7, label="lay time (s)")
+    fig.savefig(out / "snapshots.png", dpi=110)
+    plt.close(fig)
+    return {"snapshots": shown}, None if shown else "no frames: no snapshots"
+
+
+def _series(obj: dict, t_key: str, y_key: str) -> tuple[np.ndarray, np.ndarray]:
+    t = obj.get(t_key) or []
+    y = obj.get(y_key) or []
+    n = min(len(t), len(y))
+    to = np.array([math.nan if v is None else v for v in t[:n]], float)
+    yo = np.array([math.nan if v is None else v for v in y[:n]], float)
+    return to, yo
+
+
+def fig_tilt_gap(m: dict, out: Path, threshold: float) -> list[str]:
+    plt = _mpl()
+    bt, ig = m.get("bed_tilt") or {}, m.get("inner_gap") or {}
+    notes = []
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    t, d = _series(bt, "deg_series_t", "deg_series")
+    if np.isfinite(d).any():
+        a1.plot(t, d, ".-", ms=3, lw=1)
+        for s in (-threshold, threshold):
+            a1.axhline(s, color="r", ls="--", lw=0.8)
+        a1.axhline(0, color="0.5", lw=0.5)
+    else:
+        no_data(a1, bt.get("reason", "no outlet bed measured"))
+        notes.append("bed tilt: " + bt.get("reason", "no outlet bed measured"))
+    a1.set_ylabel("bed tilt (deg)\n+ outer side higher")
+    t, fb = _series(ig, "series_t", "fraction_of_bend_series")
+    _, mx = _series(ig, "series_t", "max_m_series")
+    if np.isfinite(fb).any() or np.isfinite(mx).any():
+        a2.plot(t, fb, ".-", ms=3, lw=1, label="gap fraction of bend inner wall")
+        a2.set_ylabel("fraction of bend")
+        a3 = a2.twinx()
+        a3.plot(t, 1e3 * mx, ".-", ms=3, lw=1, color="C1", label="largest clearance")
+        a3.set_ylabel("largest clearance (mm)", color="C1")
+        a2.legend(loc="upper left", fontsize=8)
+    else:
+        no_data(a2, ig.get("reason", "no inner gap measured"))
+        notes.append("inner gap: " + ig.get("reason", "no inner gap measured"))
+    a2.set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(out / "tilt_gap.png", dpi=110)
+    plt.close(fig)
+    return notes
+
+
+def fig_density(m: dict, out: Path) -> list[str]:
+    plt = _mpl()
+    dp = m.get("density_profile") or {}
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    notes = []
+    if dp.get("s_m"):
+        ax.plot(dp["s_m"], [math.nan if v is None else v for v in dp["kg_per_m3"]], ".-")
+        for key, lab in (("bend_start_s_m", "bend"), ("outlet_start_s_m", "outlet")):
+            if dp.get(key) is not None:
+                ax.axvline(dp[key], color="0.5", ls=":")
+                ax.text(dp[key], ax.get_ylim()[1], " " + lab, va="top", fontsize=8)
+        ax.set_title(f"mean over t = {fmt(dp.get('t_from_s'))} to {fmt(dp.get('t_to_s'))} s",
+                     fontsize=9)
+    else:
+        no_data(ax, dp.get("reason", "no density profile"))
+        notes.append("density: " + dp.get("reason", "no density profile"))
+    ax.set_xlabel("arc length along the centreline from the inlet top (m)")
+    ax.set_ylabel("bulk density (kg/m³)")
+    fig.tight_layout()
+    fig.savefig(out / "density.png", dpi=110)
+    plt.close(fig)
+    return notes
+
+
+def fig_residence_order(m: dict, out: Path) -> list[str]:
+    plt = _mpl()
+    rs, lo = m.get("residence") or {}, m.get("layer_order") or {}
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.4))
+    notes = []
+    h = rs.get("histogram") or {}
+    if h.get("counts"):
+        e = np.array(h["edges_s"], float)
+        a1.bar(e[:-1], h["counts"], width=np.diff(e), align="edge")
+        if rs.get("mean_s") is not None:
+            a1.axvline(rs["mean_s"], color="r", ls="--", lw=1, label=f"mean {rs['mean_s']:.1f} s")
+            a1.legend(fontsize=8)
+    else:
+        no_data(a1, rs.get("reason", "nothing pulled off"))
+        notes.append("residence: " + rs.get("reason", "nothing pulled off"))
+    a1.set_xlabel("residence time (s)")
+    a1.set_ylabel("segments")
+    oh = lo.get("offset_histogram") or {}
+    if oh.get("counts") and sum(oh["counts"]):
+        e = np.array(oh["edges_m"], float)
+        a2.bar(e[:-1], oh["counts"], width=np.diff(e), align="edge")
+        a2.set_xscale("log")
+        a2.set_title(f"{lo.get('n_dislocations', 0)} dislocations, tau = "
+                     f"{fmt(lo.get('kendall_tau'))}", fontsize=9)
+    else:
+        why = lo.get("reason") or ("no tow pulled off" if not lo.get("n_pulled")
+                                   else "no out-of-order blocks")
+        no_data(a2, why)
+        notes.append("layer order: " + why)
+    a2.set_xlabel("|layer-order offset| (m of tow)")
+    a2.set_ylabel("blocks")
+    fig.tight_layout()
+    fig.savefig(out / "residence_order.png", dpi=110)
+    plt.close(fig)
+    return notes
+
+
+def run_summary(m: dict, ts: dict, f_attrs: dict) -> list[str]:
+    mb, bt, ig, rs, lo = (m.get(k) or {} for k in ("mass_balance", "bed_tilt", "inner_gap",
+                                                   "residence", "layer_order"))
+    run = m.get("run") or {}
+    lines = [
+        f"status {f_attrs.get('status')}: {fmt(run.get('sim_time_s'))} s simulated in "
+        f"{fmt(run.get('wall_s'))} s wall; {fmt(mb.get('emitted_m'))} m of tow laid, "
+        f"{fmt(mb.get('in_box_m'))} m in the box, {fmt(mb.get('pulled_m'))} m pulled off.",
+    ]
+    if ts["mean_deg"] is not None:
+        first = ts["first_exceed_s"]
+        lines.append(
+            f"Bed tilt (from t = {fmt(ts['bed_from_s'])} s): mean {fmt(ts['mean_deg'])} deg, "
+            f"mean |tilt| {fmt(ts['abs_mean_deg'])} deg, std {fmt(ts['std_deg'])} deg, "
+            f"largest |tilt| {fmt(ts['abs_max_deg'])} deg; beyond ±{ts['threshold_deg']:g} "
+            f"deg for {100 * ts['frac_beyond']:.0f} % of the time"
+            + (f", first at t = {first:.1f} s." if first is not None else ", never."))
+    else:
+        lines.append("No outlet bed measured: " + bt.get("reason", "run too short") + ".")
+    lines.append(f"Inner gap: {fmt(ig.get('fraction_of_bend'))} of the bend's inner wall "
+                 f"on average, largest clearance {fmt(ig.get('max_m'), unit='m')}.")
+    lines.append(f"Residence: mean {fmt(rs.get('mean_s'), unit='s')}, std "
+                 f"{fmt(rs.get('std_s'), unit='s')} over {rs.get('n', 0)} pulled segments; "
+                 f"layer order: Kendall tau {fmt(lo.get('kendall_tau'))}, "
+                 f"{fmt(lo.get('out_of_sequence_fraction'))} out of sequence.")
+    return lines
+
+
+def write_run_report(path: Path, out: Path, threshold: float, times: list[float] | None
+                     ) -> dict:
+    import h5py
+
+    m = run_metrics(path)
+    with h5py.File(path, "r") as f:
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()
+                 if k in ("status", "seed", "stop_reason", "wall_s", "steps")}
+        snap, snap_note = fig_snapshots(f, out, times)
+    bt = m.get("bed_tilt") or {}
+    ts = tilt_stats(bt.get("deg_series_t") or [], bt.get("deg_series") or [], threshold)
+    notes = [snap_note] if snap_note else []
+    notes += fig_tilt_gap(m, out, threshold)
+    notes += fig_density(m, out)
+    notes += fig_residence_order(m, out)
+    summary = run_summary(m, ts, attrs)
+    figs = ["snapshots.png", "tilt_gap.png", "density.png", "residence_order.png"]
+    sections = [
+        ("Box snapshots", "<p>Tow segments coloured by the time they were laid; walls in "
+         "black.</p>" + img(figs[0], "box snapshots")),
+        ("Bed tilt and inner gap", f"<p>Red dashed lines: ±{threshold:g} deg.</p>"
+         + img(figs[1], "bed tilt and inner gap against time")),
+        ("Density along the centreline", img(figs[2], "bulk density along the centreline")),
+        ("Residence time and layer order", img(figs[3], "residence and layer-order offsets")),
+    ]
+    if notes:
+        notes = ["Short or early run: some metrics have no value yet."] + notes
+    numbers = {"file": str(path), "attrs": attrs, "tilt_stats": ts, "snapshots": snap,
+               "metrics": m}
+    write_json(out / "report.json", numbers)
+    (out / "index.html").write_text(page_html(f"jbox run report: {path.name}", summary,
+                                              sections, notes))
+    return {"kind": "run", "index": str(out / "index.html"), "n_figures": len(figs),
+            "figures": figs, "summary": summary, "notes": notes}
+
+
+# --- several runs ----------------------------------------------------------------------------
+
+def write_runs_report(paths: list[Path], out: Path, threshold: float,
+                      times: list[float] | None) -> dict:
+    rows, per = [], []
+    n_fig = 0
+    for i, p in enumerate(paths):
+        sub = out / f"run_{i:03d}"
+        sub.mkdir(exist_ok=True)
+        info = write_run_report(p, sub, threshold, times)
+        n_fig += info["n_figures"]
+        ts = json.loads((sub / "report.json").read_text())["tilt_stats"]
+        per.append({"file": str(p), "page": f"{sub.name}/index.html", "tilt_stats": ts})
+        rows.append([p.name, fmt(ts["mean_deg"]), fmt(ts["abs_mean_deg"]), fmt(ts["std_deg"]),
+                     fmt(ts["frac_beyond"]), fmt(ts["first_exceed_s"])])
+    links = "<ul>" + "".join(f"<li><a href='{r['page']}'>{html.escape(Path(r['file']).name)}"
+                             "</a></li>" for r in per) + "</ul>"
+    have = [r["tilt_stats"]["abs_mean_deg"] for r in per
+            if r["tilt_stats"]["abs_mean_deg"] is not None]
+    summary = [f"{len(paths)} runs; {len(have)} with an outlet bed"
+               + (f": mean |tilt| from {min(have):.2f} to {max(have):.2f} deg." if have else ".")]
+    sections = [("Tilt statistics per run", table_html(
+        ["run", "mean tilt (deg)", "mean |tilt| (deg)", "std (deg)",
+         f"fraction > {threshold:g} deg", "first exceedance (s)"], rows)), ("Run pages", links)]
+    write_json(out / "report.json", {"threshold_deg": threshold, "runs": per})
+    (out / "index.html").write_text(page_html("jbox report: several runs", summary, sections))
+    return {"kind": "runs", "index": str(out / "index.html"), "n_figures": n_fig,
+            "summary": summary}
+
+
+# --- entry point -----------------------------------------------------------------------------
+
+def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
+                 times: list[float] | None = None, force: bool = False) -> dict:
+    """Write OUT/index.html (+ PNGs, report.json) for run files or one sweep folder."""
+    from plaiting.sweep import SUMMARY_CSV, SUMMARY_PARQUET
+
+    paths = [Path(p) for p in inputs]
+    for p in paths:
+        if not p.exists():
+            raise InputError("input not found", str(p), "give run files (RUN.h5) or a sweep "
+                             "folder")
+    dirs = [p for p in paths if p.is_dir()]
+    if dirs and len(paths) > 1:
+        raise InputError("a sweep folder must be the only input", str(dirs[0]),
+                         "report one sweep folder at a time, or give run files")
+    if dirs and not ((dirs[0] / SUMMARY_PARQUET).exists() or (dirs[0] / SUMMARY_CSV).exists()):
+        raise InputError("folder has no sweep summary", str(dirs[0]),
+                         "give a folder written by 'jbox sweep' (with summary.csv)")
+    out = Path(output)
+    if (out / "index.html").exists() and not force:
+        raise InputError("report exists", f"-o {output}", "choose another folder or add --force")
+    if out.exists() and not out.is_dir():
+        raise InputError("output is not a folder", f"-o {output}", "give a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    if dirs:
+        from plaiting.report_sweep import write_sweep_report
+
+        return write_sweep_report(dirs[0], out, threshold_deg)
+    for p in paths:
+        _check_run_file(p)
+    if len(paths) == 1:
+        return write_run_report(paths[0], out, threshold_deg, times)
+    return write_runs_report(paths, out, threshold_deg, times)
+
+
+def _check_run_file(p: Path) -> None:
+    import h5py
+
+    try:
+        with h5py.File(p, "r") as f:
+            ok = "schema_version" in f.attrs and "geometry" in f and "frames" in f
+    except OSError:
+        raise InputError("not a readable HDF5 run file", str(p), "give a file written by "
+                         "'jbox run'") from None
+    if not ok:
+        raise InputError("not a jbox J-box run file", str(p), "give a file written by "
+                         "'jbox run'")
+
+
+__all__ = ["write_report", "write_run_report", "run_metrics", "page_html", "table_html",
+           "img", "fmt", "no_data", "write_json"]

@@ -1,0 +1,327 @@
+"""The sweep report: tilt statistics per parameter value, with 95 % intervals over seeds.
+
+Reads a sweep folder (summary table + run files, see :mod:`plaiting.sweep`), takes each
+complete run's bed-tilt series from its run file (``/analysis/bed_tilt``; analysed now when
+absent) and computes the statistics of :mod:`plaiting.report_stats` at the report's
+threshold. Figures: per parameter, the statistics against its value (marginal over the other
+parameters: every run with that value, whatever the others are), the tilt series of every run
+grouped by parameter combination, a map of mean |tilt| over two parameters (when there are
+two), and the effect of each parameter (range of its per-value means). Runs that failed or
+never formed an outlet bed are listed, not silently dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from plaiting.report import _mpl, fmt, img, no_data, page_html, table_html, write_json
+from plaiting.report_stats import STAT_LABELS, effects, group_stats, mean_ci, tilt_stats
+from plaiting.sweep import SWEEP_JSON, read_summary
+from plaiting.sweep_file import _safe
+
+PANEL_STATS = ("abs_mean_deg", "std_deg", "frac_beyond", "first_exceed_s")
+MAX_SERIES_PANELS = 16
+
+
+def _num(v):
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
+def _tilt_series(path: Path) -> tuple[list, list, str | None]:
+    """(t, deg, reason) of a run file's bed tilt: stored analysis, else analysed now."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            g = f.get("analysis/bed_tilt")
+            if g is not None and "deg_series_t" in g and "deg_series" in g:
+                return g["deg_series_t"][:].tolist(), g["deg_series"][:].tolist(), None
+    except OSError as exc:
+        return [], [], f"unreadable run file ({exc})"
+    from plaiting.sweep import analyse_run
+
+    bt = analyse_run(path, ["bed_tilt"]).get("bed_tilt", {})
+    return bt.get("deg_series_t") or [], bt.get("deg_series") or [], bt.get("reason")
+
+
+def load_runs(d: Path, threshold: float) -> tuple[list[dict], list[str], dict]:
+    """Every row of the summary, with params, and tilt stats for the complete runs."""
+    rows = read_summary(d)
+    info = json.loads((d / SWEEP_JSON).read_text()) if (d / SWEEP_JSON).exists() else {}
+    keys = info.get("parameters") or [c[len("param."):] for c in (rows[0] if rows else {})
+                                      if c.startswith("param.")]
+    runs = []
+    for r in rows:
+        params = {k: _num(r.get(f"param.{k}")) for k in keys}
+        run = {"name": r.get("name"), "seed": _num(r.get("seed")), "status": r.get("status"),
+               "error": r.get("error") or "", "wall_s": _num(r.get("wall_s")),
+               "params": params, "t": [], "deg": [], "tilt": tilt_stats([], [], threshold)}
+        if run["status"] == "complete":
+            t, deg, reason = _tilt_series(d / str(r.get("file")))
+            run.update(t=t, deg=deg, tilt=tilt_stats(t, deg, threshold), reason=reason)
+        runs.append(run)
+    return runs, keys, info
+
+
+def _combo_label(params: dict) -> str:
+    return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in params.items()) or "all runs"
+
+
+def fig_param(runs: list[dict], key: str, groups: list[dict], out: Path, threshold: float
+              ) -> str:
+    plt = _mpl()
+    name = f"tilt_by_{_safe(key)}.png"
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.2))
+    xs = [g["value"] for g in groups]
+    numeric = all(isinstance(x, int | float) for x in xs)
+    pos = {x: (float(x) if numeric else i) for i, x in enumerate(xs)}
+    span = (max(pos.values()) - min(pos.values())) if len(pos) > 1 else 1.0
+    for ax, stat in zip(axes.ravel(), PANEL_STATS, strict=True):
+        ok = [r for r in runs if r["tilt"][stat] is not None]
+        if not ok:
+            no_data(ax, "no complete run with this statistic (short runs: no outlet bed, or "
+                        "the tilt never passed the threshold)")
+        jitter = np.linspace(-0.02, 0.02, max(2, len(ok))) * span
+        for j, r in enumerate(ok):
+            ax.plot(pos[r["params"][key]] + jitter[j % len(jitter)], r["tilt"][stat], ".",
+                    color="0.6", ms=5)
+        for g in groups:
+            s = g[stat]
+            if s["mean"] is None:
+                continue
+            err = s["half_width"] if s["half_width"] is not None else 0.0
+            ax.errorbar(pos[g["value"]], s["mean"], yerr=err, fmt="o", color="C0", capsize=4,
+                        ms=6)
+        ax.set_title(STAT_LABELS[stat].replace("threshold", f"{threshold:g} deg"), fontsize=9)
+        ax.set_xticks(list(pos.values()), [str(x) for x in xs])
+        ax.set_xlabel(key)
+    fig.suptitle(f"bed tilt against {key}: seeds (grey), mean with 95 % interval (blue)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def _combos(runs: list[dict], keys: list[str]) -> list[tuple[tuple, list[dict]]]:
+    by: dict[tuple, list[dict]] = {}
+    for r in runs:
+        by.setdefault(tuple(r["params"].get(k) for k in keys), []).append(r)
+    return list(by.items())
+
+
+def fig_series(runs: list[dict], keys: list[str], out: Path, threshold: float) -> str:
+    plt = _mpl()
+    combos = _combos([r for r in runs if r["status"] == "complete"], keys)[:MAX_SERIES_PANELS]
+    n = max(1, len(combos))
+    nc = min(4, n)
+    nr = math.ceil(n / nc)
+    fig, axes = plt.subplots(nr, nc, figsize=(3.2 * nc, 2.4 * nr), squeeze=False, sharey=True)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    if not combos:
+        no_data(axes[0, 0], "no complete run")
+    for ax, (vals, rs) in zip(axes.ravel(), combos, strict=False):
+        drawn = 0
+        for r in rs:
+            t = np.array([math.nan if v is None else v for v in r["t"]], float)
+            d = np.array([math.nan if v is None else v for v in r["deg"]], float)
+            if np.isfinite(d).any():
+                ax.plot(t, d, lw=0.9, label=f"seed {r['seed']}")
+                drawn += 1
+        if not drawn:
+            no_data(ax, "no outlet bed in these runs")
+        for s in (-threshold, threshold):
+            ax.axhline(s, color="r", ls="--", lw=0.6)
+        ax.set_title(_combo_label(dict(zip(keys, vals, strict=True))), fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("bed tilt (deg)")
+    fig.tight_layout()
+    fig.savefig(out / "tilt_series.png", dpi=100)
+    plt.close(fig)
+    return "tilt_series.png"
+
+
+def fig_map(runs: list[dict], keys: list[str], out: Path) -> tuple[str, dict]:
+    plt = _mpl()
+    k1, k2 = keys[:2]
+    v1 = sorted({r["params"][k1] for r in runs}, key=str)
+    v2 = sorted({r["params"][k2] for r in runs}, key=str)
+    if all(isinstance(v, int | float) for v in v1 + v2):
+        v1, v2 = sorted(v1), sorted(v2)
+    grid = np.full((len(v2), len(v1)), np.nan)
+    for i, b in enumerate(v2):
+        for j, a in enumerate(v1):
+            m = mean_ci([r["tilt"]["abs_mean_deg"] for r in runs
+                         if r["params"][k1] == a and r["params"][k2] == b])["mean"]
+            grid[i, j] = np.nan if m is None else m
+    fig, ax = plt.subplots(figsize=(1.4 * len(v1) + 3, 1.0 * len(v2) + 2))
+    im = ax.imshow(grid, origin="lower", cmap="magma_r", aspect="auto")
+    for i in range(len(v2)):
+        for j in range(len(v1)):
+            ax.text(j, i, fmt(float(grid[i, j]), 2), ha="center", va="center", fontsize=9,
+                    color="k" if not np.isfinite(grid[i, j]) or grid[i, j] < np.nanmax(grid) / 2
+                    else "w")
+    ax.set_xticks(range(len(v1)), [str(v) for v in v1])
+    ax.set_yticks(range(len(v2)), [str(v) for v in v2])
+    ax.set_xlabel(k1)
+    ax.set_ylabel(k2)
+    fig.colorbar(im, ax=ax, label="mean |tilt| (deg), mean over seeds")
+    fig.tight_layout()
+    fig.savefig(out / "tilt_map.png", dpi=110)
+    plt.close(fig)
+    return "tilt_map.png", {"x_key": k1, "x": v1, "y_key": k2, "y": v2,
+                            "abs_mean_deg": grid.tolist()}
+
+
+def fig_effects(eff: dict[str, list[dict]], out: Path) -> str:
+    plt = _mpl()
+    fig, axes = plt.subplots(1, len(eff), figsize=(4.5 * len(eff), 2.6), squeeze=False)
+    for ax, (stat, es) in zip(axes[0], eff.items(), strict=True):
+        labels = [e["parameter"] for e in es]
+        vals = [e["range"] if e["range"] is not None else 0.0 for e in es]
+        ax.barh(labels, vals, color="C2")
+        ax.invert_yaxis()
+        ax.set_title("range of per-value means:\n" + STAT_LABELS[stat], fontsize=9)
+        ax.tick_params(labelsize=8)
+        if not any(e["range"] is not None for e in es):
+            no_data(ax, "fewer than two values with data")
+    fig.tight_layout()
+    fig.savefig(out / "effects.png", dpi=110)
+    plt.close(fig)
+    return "effects.png"
+
+
+def _ci_text(s: dict, digits: int = 3, pct: bool = False) -> str:
+    if s["mean"] is None:
+        return "n/a"
+    k = 100.0 if pct else 1.0
+    if s["half_width"] is None:
+        return f"{k * s['mean']:.{digits}g}"
+    return f"{k * s['mean']:.{digits}g} ± {k * s['half_width']:.2g}"
+
+
+def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
+    runs, keys, info = load_runs(d, threshold)
+    done = [r for r in runs if r["status"] == "complete"]
+    failed = [r for r in runs if r["status"] != "complete"]
+    with_bed = [r for r in done if r["tilt"]["mean_deg"] is not None]
+    groups = {k: group_stats(done, k) for k in keys}
+    eff = {s: effects(groups, s) for s in ("abs_mean_deg", "frac_beyond")}
+    figs, sections, notes = [], [], []
+    wall = sum(r["wall_s"] for r in runs if isinstance(r["wall_s"], float)
+               and math.isfinite(r["wall_s"]))
+
+    # summary lines
+    summary = [f"{len(runs)} runs ({len(done)} complete, {len(failed)} failed or unfinished, "
+               f"{len(done) - len(with_bed)} complete without an outlet bed); "
+               f"{wall / 60:.1f} min of run wall time in all."]
+    allm = mean_ci([r["tilt"]["abs_mean_deg"] for r in with_bed])
+    allf = mean_ci([r["tilt"]["frac_beyond"] for r in with_bed])
+    if with_bed:
+        n_ex = sum(1 for r in with_bed if r["tilt"]["exceeded"])
+        summary.append(f"Over the runs with a bed: mean |tilt| {_ci_text(allm)} deg (95 % "
+                       f"interval over runs); |tilt| beyond {threshold:g} deg for "
+                       f"{_ci_text(allf, pct=True)} % of the time; {n_ex} of {len(with_bed)} "
+                       f"runs passed {threshold:g} deg at least once.")
+        for stat in ("abs_mean_deg", "frac_beyond"):
+            top = eff[stat][0] if eff[stat] else None
+            if top and top["range"] is not None:
+                k = 100.0 if stat == "frac_beyond" else 1.0
+                unit = " % of the time" if stat == "frac_beyond" else " deg"
+                sig = {True: "larger than", False: "within", None: "no interval for"}[
+                    top.get("beyond_ci")]
+                summary.append(
+                    f"{STAT_LABELS[stat].capitalize()}: {top['parameter']} moves it most, by "
+                    f"{k * top['range']:.3g}{unit} (from {k * top['low_mean']:.3g} at "
+                    f"{top['low_value']} to {k * top['high_mean']:.3g} at {top['high_value']}; "
+                    f"{sig} the 95 % intervals)"
+                    + "".join(f"; {e['parameter']}: {k * e['range']:.3g}" for e in
+                              eff[stat][1:] if e["range"] is not None) + ".")
+        combos = [(vals, mean_ci([r["tilt"]["abs_mean_deg"] for r in rs]))
+                  for vals, rs in _combos(with_bed, keys)]
+        combos = [c for c in combos if c[1]["mean"] is not None]
+        if len(combos) > 1:
+            lo = min(combos, key=lambda c: c[1]["mean"])
+            hi = max(combos, key=lambda c: c[1]["mean"])
+            summary.append(f"Least tilt at {_combo_label(dict(zip(keys, lo[0], strict=True)))} "
+                           f"({_ci_text(lo[1])} deg), most at "
+                           f"{_combo_label(dict(zip(keys, hi[0], strict=True)))} "
+                           f"({_ci_text(hi[1])} deg).")
+    else:
+        summary.append("No complete run formed an outlet bed, so there are no tilt statistics: "
+                       "run longer (run.sim_time_s past the start of pull-off).")
+    if len(done) - len(with_bed):
+        notes.append("Complete runs without an outlet bed (no tilt measured; left out of the "
+                     "tilt statistics): " + ", ".join(r["name"] for r in done
+                                                      if r["tilt"]["mean_deg"] is None))
+    if failed:
+        notes.append(f"{len(failed)} runs failed or unfinished; see the table at the end.")
+    if with_bed and any(g["first_exceed_s"]["n"] < g["n_with_bed"] for gs in groups.values()
+                        for g in gs):
+        notes.append("Time to first exceedance is averaged over the runs that exceeded the "
+                     "threshold (n exceeded / n with bed in the tables); the others never did.")
+
+    # per parameter
+    for k in keys:
+        name = fig_param(done, k, groups[k], out, threshold)
+        figs.append(name)
+        rows = [[g["value"], g["n_runs"], g["n_with_bed"], _ci_text(g["mean_deg"]),
+                 _ci_text(g["abs_mean_deg"]), _ci_text(g["std_deg"]),
+                 _ci_text(g["frac_beyond"], pct=True), f"{g['n_exceeded']}/{g['n_with_bed']}",
+                 _ci_text(g["first_exceed_s"])] for g in groups[k]]
+        sections.append((f"Tilt against {k}", img(name, f"tilt statistics against {k}")
+                         + table_html([k, "runs", "with bed", "mean tilt (deg)",
+                                       "mean |tilt| (deg)", "std in run (deg)",
+                                       f"% time > {threshold:g} deg", "exceeded",
+                                       "first exceedance (s)"], rows)))
+    if keys:
+        figs.append(fig_effects(eff, out))
+        sections.append(("Which parameter moves tilt most", img(figs[-1], "parameter effects")
+                         + table_html(["statistic", "parameter", "range of means", "lowest at",
+                                       "highest at", "beyond 95 % CI"],
+                                      [[STAT_LABELS[s], e["parameter"], fmt(e["range"]),
+                                        fmt(e["low_value"]), fmt(e["high_value"]),
+                                        fmt(e.get("beyond_ci"))]
+                                       for s, es in eff.items() for e in es])))
+    tilt_map = None
+    if len(keys) >= 2:
+        name, tilt_map = fig_map(done, keys, out)
+        figs.append(name)
+        sections.append((f"Mean |tilt| over {keys[0]} and {keys[1]}",
+                         img(name, "map of mean tilt")
+                         + ("<p>Pooled over the other parameters.</p>" if len(keys) > 2
+                            else "")))
+    figs.append(fig_series(runs, keys, out, threshold))
+    sections.append(("Tilt against time, every run", img(figs[-1], "tilt series per run")))
+    run_rows = [[r["name"], r["seed"], r["status"], fmt(r["wall_s"], 4),
+                 fmt(r["tilt"]["mean_deg"]), fmt(r["tilt"]["abs_mean_deg"]),
+                 fmt(r["tilt"]["frac_beyond"]), fmt(r["tilt"]["first_exceed_s"]),
+                 r["error"][:160]] for r in runs]
+    sections.append(("Every run", table_html(
+        ["run", "seed", "status", "wall (s)", "mean tilt", "mean |tilt|",
+         f"fraction > {threshold:g}", "first exceedance (s)", "error"], run_rows)))
+    numbers = {"sweep_dir": str(d), "threshold_deg": threshold, "parameters": keys,
+               "sweep": info, "summary": summary, "notes": notes,
+               "overall": {"abs_mean_deg": allm, "frac_beyond": allf},
+               "groups": groups, "effects": eff, "tilt_map": tilt_map,
+               "runs": [{k: r[k] for k in ("name", "seed", "status", "error", "wall_s",
+                                           "params", "tilt", "t", "deg")} for r in runs]}
+    write_json(out / "report.json", numbers)
+    (out / "index.html").write_text(page_html(f"jbox sweep report: {d.name}", summary,
+                                              sections, notes))
+    return {"kind": "sweep", "index": str(out / "index.html"), "n_figures": len(figs),
+            "figures": figs, "summary": summary, "notes": notes}
+
+
+__all__ = ["write_sweep_report", "load_runs"]
