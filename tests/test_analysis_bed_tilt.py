@@ -80,3 +80,13 @@ def test_summary_stats():
     assert s["deg_slope_per_s"] == pytest.approx(1.0)
     assert s["deg_series"][3] is None
     assert s["n_frames_used"] == 4
+
+
+def test_strand_alone_is_not_a_bed():
+    # only the strand to the puller in the outlet (no column): no tilt, whatever its path
+    seg = TOW.segment_length_m
+    sy = np.arange(0.0, 0.5, seg)
+    pos = np.stack([GEOM.a + 0.1 + 0.3 * sy, sy], axis=1)
+    ang = np.full(len(sy), math.atan2(1.0, 0.3))
+    r = bed_tilt_frame(pos, ang, GEOM, TOW)
+    assert math.isnan(r["deg"])

@@ -3,9 +3,12 @@
 The outlet duct (x in [a, b], y in [0, outlet_height]) is cut into a grid of square cells.
 Each segment is spread over points along its axis and its in-plane area (l t + pi t^2 / 4) is
 shared among them, so a cell's packing fraction phi is the tow area in it over the cell area.
-The packed column has phi near its bulk value phi_ref (the 80th percentile of the non-empty
-cells); a loose strand being pulled off the top, or a few segments lying on the bed, fill a
-cell only a little. Per column of cells the bed surface is the top of the highest cell whose
+The packed column has phi near its bulk value phi_ref: the 80th percentile of the non-empty
+cells of the outlet, or of the inlet column on the same grid where that is higher (so an outlet
+that holds only the strand running to the puller is not taken for a bed). A loose strand being
+pulled off the top, or a few segments lying on the bed, fill a cell only a little: one strand
+crossing a cell fills about phi_1 = (capsule area / l) / cell, and a cell counts as packed only
+above 1.5 phi_1 as well. Per column of cells the bed surface is the top of the highest cell whose
 packing fraction, and that of the cell below it, are at least ``threshold * phi_ref``; within
 that cell (or the sparse one above a full one) the surface height is refined by the fraction
 of phi_ref the cell holds, so a surface between cell edges is placed between them.
@@ -79,17 +82,33 @@ def outlet_packing(position, angle, geom: JBoxGeometry, tow: TowShape, cell_m=No
     return phi, x_edges, y_edges
 
 
-def surface_heights(phi: np.ndarray, y_edges: np.ndarray, threshold: float = 0.5):
+def inlet_packing_ref(position, angle, geom: JBoxGeometry, tow: TowShape, cell_m=None) -> float:
+    """80th percentile packing fraction of the non-empty inlet cells (grid as the outlet's)."""
+    cell = default_cell_m(geom, tow) if cell_m is None else float(cell_m)
+    nx = max(2, int(round(geom.width_m / cell)))
+    dx = geom.width_m / nx
+    ny = max(1, int(math.ceil(geom.inlet_height_m / cell)))
+    pts = sample_points(position, angle, tow.segment_length_m, POINTS_PER_SEGMENT)
+    phi = occupancy_kernel(pts, tow.area_m2 / POINTS_PER_SEGMENT / (dx * cell), -geom.b, dx, nx,
+                           0.0, cell, ny)
+    filled = phi[phi > 0]
+    return float(np.percentile(filled, 80)) if filled.size >= 4 else float("nan")
+
+
+def surface_heights(phi: np.ndarray, y_edges: np.ndarray, threshold: float = 0.5,
+                    ref_floor: float = 0.0, strand_phi: float = 0.0):
     """Bed surface height (m) per column of a packing grid, NaN where a column is empty.
 
-    phi (ny, nx), y_edges (ny+1,). Returns ((nx,) heights, phi_ref).
+    phi (ny, nx), y_edges (ny+1,); ref_floor: least bulk packing to scale the threshold by (the
+    inlet's, say); strand_phi: packing of one strand crossing a cell (cells need 1.5 times
+    that). Returns ((nx,) heights, phi_ref).
     """
     ny, nx = phi.shape
     filled = phi[phi > 0]
     if filled.size < 4:
         return np.full(nx, np.nan), float("nan")
-    ref = float(np.percentile(filled, 80))
-    thr = threshold * ref
+    ref = max(float(np.percentile(filled, 80)), ref_floor if math.isfinite(ref_floor) else 0.0)
+    thr = max(threshold * ref, 1.5 * strand_phi)
     dense = phi >= thr
     # a cell counts as packed only when the cell below it is packed too (or it is the bottom)
     packed = dense.copy()
@@ -127,15 +146,18 @@ def fit_line(x: np.ndarray, y: np.ndarray):
 
 
 def bed_tilt_frame(position, angle, geom: JBoxGeometry, tow: TowShape, cell_m=None,
-                   threshold: float = 0.5) -> dict:
+                   threshold: float = 0.5, use_inlet_ref: bool = True) -> dict:
     """Bed surface and tilt of one frame.
 
-    position (n, 2) m, angle (n,) rad of the segments in the box. Returns deg (tilt, degrees,
+    position (n, 2) m, angle (n,) rad of the segments in the box; use_inlet_ref: let the inlet
+    column's packing raise phi_ref (see the module docstring). Returns deg (tilt, degrees,
     NaN when fewer than 3 columns hold packed tow), slope (dy/dx), height_m (surface height at
     the duct centre), surface_x_m (nx,), surface_y_m (nx,), phi_ref.
     """
     phi, xe, ye = outlet_packing(position, angle, geom, tow, cell_m)
-    h, ref = surface_heights(phi, ye, threshold)
+    floor = inlet_packing_ref(position, angle, geom, tow, cell_m) if use_inlet_ref else 0.0
+    strand = tow.area_m2 / tow.segment_length_m / (xe[1] - xe[0])
+    h, ref = surface_heights(phi, ye, threshold, floor, strand)
     xc = 0.5 * (xe[1:] + xe[:-1])
     k, y0, _ = fit_line(xc, h)
     xm = geom.a + 0.5 * geom.width_m
