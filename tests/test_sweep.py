@@ -1,0 +1,184 @@
+"""Sweeps: sweep-file validation, a tiny sweep on a 2-worker local Dask cluster, re-runs, failures.
+
+The runs are 0.5 s of the small inline scenario (a few tenths of a second each). One list-mode
+row (solver.iterations = 1 with a fast feed) passes validation but trips the joint-stretch
+stability guard at run time, so the sweep has a real failing run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import textwrap
+from pathlib import Path
+
+import h5py
+import pytest
+
+from plaiting.errors import InputError
+from plaiting.sweep import SUMMARY_CSV, SUMMARY_PARQUET, read_summary, run_sweep
+from plaiting.sweep_file import load_sweep, run_name
+from tests.conftest import SMALL
+
+SWEEP = """
+[sweep]
+base = "small.toml"
+seeds = 2
+mode = "list"
+analyses = ["bed_tilt", "inner_gap", "residence"]
+
+[sweep.parameters]
+"emitter.period_s" = [1.5, 2.0, 2.0]
+"solver.iterations" = [10, 10, 1]
+"emitter.speed_m_per_min" = [30.0, 30.0, 200.0]
+
+[sweep.set]
+"run.sim_time_s" = 0.5
+"""
+
+
+def _write(d: Path, sweep: str = SWEEP, name: str = "sweep.toml") -> Path:
+    (d / "small.toml").write_text(SMALL)
+    p = d / name
+    p.write_text(textwrap.dedent(sweep))
+    return p
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep")
+    plan = load_sweep(_write(d))
+    res = run_sweep(plan, d / "out", workers=2, progress=False)
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (d / "out").glob("*.h5")}
+    return plan, res, mtimes
+
+
+def test_plan_names_and_overrides(tmp_path):
+    plan = load_sweep(_write(tmp_path))
+    assert len(plan.runs) == 6
+    names = [r.name for r in plan.runs]
+    assert len(set(names)) == 6
+    assert all(set(n) <= set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-")
+               for n in names)
+    r = plan.runs[5]
+    assert r.seed == 2 and r.params["solver.iterations"] == 1
+    assert "run.seed=2" in r.overrides and "run.sim_time_s=0.5" in r.overrides
+    assert run_name({"a.b": "x y/z"}, 3) == "a.b-x_y_z__seed-3"
+
+
+def test_grid_mode_and_seed_list(tmp_path):
+    plan = load_sweep(_write(tmp_path, """
+        [sweep]
+        base = "small.toml"
+        seeds = [4, 9]
+        [sweep.parameters]
+        "emitter.period_s" = [1.5, 2.0]
+        "puller.speed_m_per_min" = [25.0, 30.0, 35.0]
+        """))
+    assert len(plan.runs) == 12
+    assert {r.seed for r in plan.runs} == {4, 9}
+
+
+@pytest.mark.parametrize("body, expect", [
+    ('seeds = 2\nsedes = 3', "unknown key 'sweep.sedes'"),
+    ('seeds = 0', "invalid value for sweep.seeds"),
+    ('mode = "zip"', "invalid value for sweep.mode"),
+    ('analyses = ["bed_tlit"]', "did you mean 'bed_tilt'"),
+    ('[sweep.parameters]\n"emitter.period_s" = [2.0, -1.0]',
+     "invalid value for emitter.period_s = -1.0"),
+    ('[sweep.parameters]\n"emitter.perod_s" = [2.0]', "did you mean 'period_s'"),
+    ('[sweep.parameters]\n"solver.dt_s" = [0.0008, 0.01]', "solver step too long"),
+    ('[sweep.parameters]\n"run.seed" = [1, 2]', "use sweep.seeds"),
+])
+def test_bad_sweep_rejected_before_any_run(tmp_path, body, expect):
+    p = _write(tmp_path, '[sweep]\nbase = "small.toml"\n' + body + "\n")
+    with pytest.raises(InputError) as err:
+        load_sweep(p)
+    line = err.value.line()
+    assert expect in line and "\n" not in line
+    assert str(p) in line
+
+
+def test_missing_base_and_list_lengths(tmp_path):
+    with pytest.raises(InputError, match="base scenario not found"):
+        load_sweep(_write(tmp_path, '[sweep]\nbase = "nope.toml"\n'))
+    with pytest.raises(InputError, match="one length"):
+        load_sweep(_write(tmp_path, '[sweep]\nbase = "small.toml"\nmode = "list"\n'
+                          '[sweep.parameters]\n"emitter.period_s" = [1.0, 2.0]\n'
+                          '"tow.friction" = [0.3]\n'))
+
+
+def test_summary_matches_run_files(swept):
+    plan, res, _ = swept
+    out = res.out_dir
+    rows = read_summary(out)
+    assert (out / SUMMARY_CSV).exists() and (out / SUMMARY_PARQUET).exists()
+    assert len(rows) == len(plan.runs) == 6
+    assert [r["index"] for r in rows] == list(range(6))
+    for r, spec in zip(rows, plan.runs, strict=True):
+        assert r["name"] == spec.name and r["seed"] == spec.seed
+        assert r["param.emitter.period_s"] == spec.params["emitter.period_s"]
+        with h5py.File(out / r["file"], "r") as f:
+            assert f.attrs["status"] == r["status"]
+            assert int(f.attrs["seed"]) == spec.seed
+            assert math.isclose(float(f.attrs["wall_s"]), r["wall_s"])
+            if r["status"] == "complete":
+                assert r["run.steps"] == f.attrs["steps"] == 625  # 0.5 s / 0.8 ms
+                stored = json.loads(f["analysis/metrics_json"][()])
+                assert r["mass_balance.emitted_m"] == stored["mass_balance"]["emitted_m"]
+                assert r["bed_tilt.n_frames_used"] == stored["bed_tilt"]["n_frames_used"]
+                assert "deg_series" in f["analysis/bed_tilt"]
+    # no list-valued metric leaks into the table
+    assert not any(isinstance(v, list) for r in rows for v in r.values())
+    with open(out / SUMMARY_CSV) as fh:
+        assert len(fh.read().strip().splitlines()) == 7
+
+
+def test_failing_run_recorded_others_complete(swept):
+    _, res, _ = swept
+    by = {(r["param.solver.iterations"], r["seed"]): r for r in res.rows}
+    for seed in (1, 2):
+        bad = by[(1, seed)]
+        assert bad["status"] == "failed"
+        assert "stability guard 'joint_stretch'" in bad["error"]
+    ok = [r for r in res.rows if r["param.solver.iterations"] == 10]
+    assert len(ok) == 4 and all(r["status"] == "complete" and r["error"] == "" for r in ok)
+    assert res.n_failed == 2 and res.n_run == 6 and res.n_skipped == 0
+
+
+def test_rerun_skips_complete_and_redoes_failed(swept):
+    plan, res, mtimes = swept
+    out = res.out_dir
+    # a complete run's file removed and another's left half-written: both are redone
+    gone, cut = plan.runs[0].name + ".h5", plan.runs[2].name + ".h5"
+    (out / gone).unlink()
+    with h5py.File(out / cut, "a") as f:
+        f.attrs["status"] = "interrupted"
+    mtimes[cut] = (out / cut).stat().st_mtime_ns
+    res2 = run_sweep(plan, out, workers=2, progress=False)
+    assert res2.n_skipped == 2 and res2.n_run == 4 and res2.n_failed == 2
+    after = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
+    for r in res2.rows:
+        if r["param.solver.iterations"] == 10 and r["file"] not in (gone, cut):
+            assert r["skipped"] and after[r["file"]] == mtimes[r["file"]]
+        else:
+            assert not r["skipped"] and after[r["file"]] != mtimes.get(r["file"])
+    assert (out / gone).exists() and len(read_summary(out)) == 6
+    assert {r["name"]: r["status"] for r in read_summary(out)}[plan.runs[2].name] == "complete"
+
+
+def test_cli_sweep_dry_run_and_errors(tmp_path, capsys):
+    import argparse
+
+    from plaiting.sweep_cli import add_sweep_parsers
+
+    p = argparse.ArgumentParser()
+    add_sweep_parsers(p.add_subparsers(dest="command", required=True))
+    args = p.parse_args(["sweep", str(_write(tmp_path)), "-o", str(tmp_path / "o"),
+                         "--dry-run"])
+    assert args.func(args) == 0
+    assert "6 runs validated" in capsys.readouterr().out
+    assert not (tmp_path / "o").exists()
+    args = p.parse_args(["report", str(tmp_path / "missing"), "-o", str(tmp_path / "r")])
+    with pytest.raises(InputError, match="input not found"):
+        args.func(args)
