@@ -111,6 +111,15 @@ class World:
         self._wall_bodies.append(body)
         self._wall_of_body[body.id] = part_index
 
+    def set_wall_part_velocity(self, part_index: int, velocity_m_per_s: tuple[float, float]):
+        """Move wall part ``part_index`` rigidly at a constant velocity (it becomes kinematic:
+        it pushes the tow and nothing pushes it); (0, 0) holds it where it is."""
+        for body in self._wall_bodies:
+            if self._wall_of_body[body.id] == part_index:
+                if body.body_type != pymunk.Body.KINEMATIC:
+                    body.body_type = pymunk.Body.KINEMATIC
+                body.velocity = tuple(velocity_m_per_s)
+
     def set_wall_pair_friction(self, mu: float, collision_type: int) -> None:
         """Force the friction of chain-wall contacts to ``mu`` (only needed when the product
         rule cannot express it, i.e. a frictionless chain against a rough wall)."""
@@ -204,9 +213,11 @@ class World:
     def segment_ids(self) -> list[int]:
         return sorted(self._bodies)
 
-    def segment_pose(self, seg_id: int) -> tuple[np.ndarray, float]:
+    def segment_pose(self, seg_id: int) -> tuple[tuple[float, float], float]:
+        """((x, y) m, angle rad) of one segment."""
         b = self._bodies[seg_id]
-        return np.array(b.position), float(b.angle)
+        p = b.position
+        return (p.x, p.y), b.angle
 
     def segment_local_to_world(self, seg_id: int, local: tuple[float, float]) -> np.ndarray:
         return np.array(self._bodies[seg_id].local_to_world(local))
@@ -312,22 +323,22 @@ class World:
             out[hit] = self._sorted_seg_ids[idx[hit]]
         return out
 
+    _VEL_FIELDS = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+    _VEL_LAYOUT = pb.get_body_layout(_VEL_FIELDS)
+
     def velocities_sum_sq(self) -> tuple[float, float]:
-        """(sum |v|^2, sum omega^2) over every non-static body: the cheap per-step energy."""
+        """(sum |v|^2, sum omega^2) over every body: the cheap per-step energy (static bodies
+        add zeros)."""
         buf = self._buf
         buf.clear()
-        fields = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
-        pb.get_space_bodies(self.space, fields, buf)
-        layout = pb.get_body_layout(fields)
+        pb.get_space_bodies(self.space, self._VEL_FIELDS, buf)
+        lay = self._VEL_LAYOUT
         f = np.frombuffer(buf.float_buf(), dtype=np.float64)
         if f.size == 0:
             return 0.0, 0.0
-        f = f.reshape(-1, layout.float_stride)
-        v = layout[pb.BodyFields.VELOCITY][0]
-        w = f[:, layout[pb.BodyFields.ANGULAR_VELOCITY][0]]
-        return float(np.dot(f[:, v], f[:, v]) + np.dot(f[:, v + 1], f[:, v + 1])), float(
-            np.dot(w, w)
-        )
+        sums = np.square(f).reshape(-1, lay.float_stride).sum(axis=0)
+        v = lay[pb.BodyFields.VELOCITY][0]
+        return float(sums[v] + sums[v + 1]), float(sums[lay[pb.BodyFields.ANGULAR_VELOCITY][0]])
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """State of every segment, sorted by id: seg_id (n,), position_m (n, 2), angle_rad (n,),
@@ -403,7 +414,8 @@ class World:
             "b": self._ids_with_walls(b_body),
             "point_m": fcols(F.POINT_A_1, 2)[live].copy(),
             "normal": fcols(F.NORMAL, 2)[live].copy(),
-            "force_N": fcols(F.TOTAL_IMPULSE, 2)[live] / self.substep_dt,
+            # pymunk's total impulse is the one applied to body a: negate for the force on b
+            "force_N": -fcols(F.TOTAL_IMPULSE, 2)[live] / self.substep_dt,
             "depth_m": depth,
         }
 

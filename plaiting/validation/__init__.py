@@ -13,7 +13,7 @@ from pathlib import Path
 from plaiting.errors import InputError, nearest
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "validation"
-CASES = ("capstan", "hanging_chain")
+CASES = ("capstan", "hanging_chain", "janssen", "deep_column", "laying")
 
 
 def case_module(name: str):
@@ -21,6 +21,12 @@ def case_module(name: str):
         from plaiting.validation import capstan as mod
     elif name == "hanging_chain":
         from plaiting.validation import hanging_chain as mod
+    elif name == "janssen":
+        from plaiting.validation import janssen as mod
+    elif name == "deep_column":
+        from plaiting.validation import deep_column as mod
+    elif name == "laying":
+        from plaiting.validation import laying as mod
     else:
         raise InputError(f"unknown validation case '{name}'", "jbox validate",
                          nearest(name, list(CASES)))

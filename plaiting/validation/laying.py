@@ -1,0 +1,180 @@
+"""Laying: tow fed onto a floor from a point sweeping across it (the plaiting analogue).
+
+Scene: gravity; a static floor (part 0, surface y = 0, thick capsules); a
+:class:`dem.feeder.ChainFeeder` feeding straight down at speed U from a point at height H that
+sweeps x back and forth over ``sweep_width_m`` at speed V (triangle wave, first sweep to +x).
+No box, arm or puller. Tow straight (no crimp), bending stiffness B, mass per length lambda_l.
+
+Measured (after ``sweeps`` sweeps and ``settle_time_s`` of rest):
+- laid length: released segments x link length against U t; tolerance one link (issue:
+  "to the segment"), i.e. |L - U t| <= l.
+- folds per sweep: the laid tow's x along its arc length, on the links laid in the middle
+  ``window`` of each sweep (ends excluded: the turns). Runs of x against the sweep direction
+  longer than half a thickness are folds; n_f their count, fold length l_f = 2 x their mean
+  backward extent (a fold back by d and forward again lays 2 d of tow over the same ground).
+  n_f l_f against the excess length (U/V - 1) V t_window laid in the window; what the
+  excess spends otherwise (piling up: arc length - sum |dx|) is reported as ``excess_vertical``.
+  Tolerance 25 % (stated before measuring): a heap of overlapping folds hides folds from x(s).
+- fold length against the gravito-bending length L_gb = (B / (lambda_l g))^(1/3) (this
+  convention: no factor 2; Habibi, Ribe and Bonn's and Jawed et al.'s L_gb carries one). The
+  fold length is set by L_gb times a function of H / L_gb and U / V; the check is the scaling,
+  l_f / L_gb between 0.5 and 4 (stated, order one).
+The case row's ``error`` is the fold-balance error |n_f l_f / excess - 1| (tolerance 25 %);
+``passed`` needs all three checks.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from dem.chain import ChainDef, Crimp, shape_friction_pair
+from dem.feeder import ChainFeeder
+from dem.world import SolverDef, World
+from plaiting.errors import InputError
+from plaiting.scenario import ScenarioDef
+from plaiting.validation.common import params, result
+
+CASE = "laying"
+G = 9.81
+TOLERANCE = 0.25          # |n_f l_f / ((U/V - 1) x width) - 1|
+FOLD_RATIO_RANGE = (0.5, 4.0)  # l_f / L_gb
+
+DEFAULTS = {
+    "feed_speed_m_per_s": 0.5,    # U (the default scenario's 30 m/min)
+    "sweep_speed_m_per_s": 0.1,   # V: U / V = 5
+    "sweep_width_m": 0.3,         # width of one sweep
+    "height_m": 0.05,             # H: feed point above the floor
+    "sweeps": 2,
+    "settle_time_s": 0.3,         # after the last sweep the feed stops and the tow rests
+    "window": 0.6,                # middle fraction of each sweep that is measured
+    "floor_friction": 0.5,        # tow-floor mu
+}
+
+
+def gravito_bending_length(b_N_m2: float, lam_kg_per_m: float, g: float = G) -> float:
+    """L_gb = (B / (lambda_l g))^(1/3) (no factor 2)."""
+    return (b_N_m2 / (lam_kg_per_m * g)) ** (1.0 / 3.0)
+
+
+def sweep_x(t: float, x0: float, width: float, v: float) -> float:
+    """Triangle wave: x0 -> x0 + width at speed v, back, and so on."""
+    period = 2.0 * width / v
+    ph = (t % period) * v
+    return x0 + (ph if ph <= width else 2.0 * width - ph)
+
+
+def folds(x: np.ndarray, direction: float, min_extent: float) -> np.ndarray:
+    """Backward extents (k,) of the runs of x (ordered by arc length) against ``direction``
+    (+1 or -1) longer than ``min_extent``."""
+    u = direction * np.asarray(x, float)
+    out = []
+    i, n = 0, len(u)
+    while i < n - 1:
+        if u[i + 1] < u[i]:
+            j = i
+            while j < n - 1 and u[j + 1] <= u[j]:
+                j += 1
+            d = u[i] - u[j]
+            if d > min_extent:
+                out.append(d)
+            i = j
+        else:
+            i += 1
+    return np.array(out)
+
+
+def run(scn: ScenarioDef, where: str = "laying") -> dict:
+    p = params(scn, "laying", DEFAULTS, where)
+    if scn.tow is None:
+        raise InputError("the laying case needs a [tow] section", where, "add [tow]")
+    t = scn.tow
+    u, v, width, h = (p["feed_speed_m_per_s"], p["sweep_speed_m_per_s"], p["sweep_width_m"],
+                      p["height_m"])
+    if not (0 < v < u) or width <= 0 or h <= 0:
+        raise InputError(f"invalid laying: U {u}, V {v}, width {width}, H {h}", where,
+                         "use 0 < sweep_speed < feed_speed and positive width and height")
+    ell, thick = t.segment_length_m, t.thickness_m
+    f_tow, f_floor = shape_friction_pair(max(t.friction, 1e-9), p["floor_friction"])
+    chain = ChainDef(segment_length_m=ell, radius_m=0.5 * thick,
+                     linear_density_kg_per_m=t.linear_density_kg_per_m,
+                     bending_stiffness_N_m2=t.bending_stiffness,
+                     bending_damping_ratio=t.bending_damping_ratio, friction=f_tow)
+    s = scn.solver
+    sd = SolverDef(dt_s=s.dt_s, substeps=s.substeps, iterations=s.iterations,
+                   collision_slop_m=s.collision_slop_fraction * thick,
+                   collision_bias=s.collision_bias, damping=s.damping)
+    world = World(sd)
+    world.set_chain(chain)
+    rw = max(thick, 0.005)
+    x0 = 0.0
+    world.add_wall_polyline(np.array([[x0 - 0.5, -rw], [x0 + width + 0.5, -rw]]), rw,
+                            f_floor, 0)
+    released: list[float] = []
+    feeder = ChainFeeder(world, lambda tt: (sweep_x(tt, x0, width, v), h), u, (0.0, -1.0),
+                         Crimp(ell, 4 * ell, 0.0), np.random.default_rng(scn.run.seed),
+                         on_release=lambda k, tt: released.append(tt))
+    t_feed = p["sweeps"] * width / v
+    n_feed = int(round(t_feed / sd.dt_s))
+    n_rest = int(round(p["settle_time_s"] / sd.dt_s))
+    t0 = time.perf_counter()
+    for step in range(n_feed + n_rest):
+        tt = step * sd.dt_s
+        if step == n_feed:
+            feeder.stop()
+        feeder.update(tt, sd.dt_s)
+        world.step()
+    wall = time.perf_counter() - t0
+
+    snap = world.snapshot()
+    laid = feeder.released * ell  # released links (the one in the nozzle is not laid)
+    expected_len = u * t_feed
+    len_err = abs(laid - expected_len)
+    rel_t = np.array(released)
+    pos = snap["position_m"][: len(rel_t)]
+    # each link lands about H / U after its release (it leaves the nozzle moving at U)
+    t_land = rel_t + h / u
+    sweep_t = width / v
+    n_f, ext, win_len, arc_len, abs_dx = 0, [], 0.0, 0.0, 0.0
+    for k in range(p["sweeps"]):
+        a = (k + 0.5 - 0.5 * p["window"]) * sweep_t
+        b = (k + 0.5 + 0.5 * p["window"]) * sweep_t
+        sel = (t_land >= a) & (t_land < b)
+        x = pos[sel, 0]
+        if len(x) < 3:
+            continue
+        direction = 1.0 if k % 2 == 0 else -1.0
+        e = folds(x, direction, 0.5 * thick)
+        n_f += len(e)
+        ext.extend(e.tolist())
+        win_len += (b - a) * v
+        arc_len += len(x) * ell
+        abs_dx += float(np.sum(np.abs(np.diff(x))))
+    excess = (u / v - 1.0) * win_len
+    fold_len = 2.0 * float(np.mean(ext)) if ext else 0.0
+    measured = n_f * fold_len
+    err = abs(measured / excess - 1.0) if excess > 0 else math.inf
+    lgb = gravito_bending_length(t.bending_stiffness, t.linear_density_kg_per_m)
+    ratio = fold_len / lgb if lgb > 0 else math.inf
+    len_ok = len_err <= ell
+    ratio_ok = FOLD_RATIO_RANGE[0] <= ratio <= FOLD_RATIO_RANGE[1]
+    details = {
+        "U_m_per_s": u, "V_m_per_s": v, "U_over_V": u / v, "sweep_width_m": width,
+        "height_m": h, "H_over_Lgb": h / lgb if lgb > 0 else math.inf,
+        "laid_length_m": laid, "U_t_m": expected_len, "laid_length_error_m": len_err,
+        "laid_length_tolerance_m": ell, "laid_length_passed": bool(len_ok),
+        "folds_per_sweep": n_f / p["sweeps"], "fold_length_m": fold_len,
+        "folds_x_length_m": measured, "excess_length_m": excess,
+        "excess_vertical_m": arc_len - abs_dx - (arc_len - win_len - 2 * sum(ext)) * 0.0,
+        "arc_length_in_windows_m": arc_len, "sum_abs_dx_m": abs_dx,
+        "L_gb_m": lgb, "L_gb_convention": "(B / (lambda g))^(1/3), no factor 2",
+        "fold_over_Lgb": ratio, "fold_ratio_range": list(FOLD_RATIO_RANGE),
+        "fold_ratio_passed": bool(ratio_ok), "links": int(feeder.released),
+        "finite": bool(np.all(np.isfinite(snap["position_m"]))),
+        "max_height_m": float(np.max(snap["position_m"][:, 1])),
+    }
+    return result(CASE, measured, excess, error=err, tolerance=TOLERANCE, wall_s=wall, scn=scn,
+                  relative=True, details=details,
+                  passed=bool(err <= TOLERANCE) and len_ok and ratio_ok)
