@@ -54,8 +54,10 @@ class ChainFeeder:
         self.path = path
         self.speed = speed_m_per_s
         d = np.asarray(direction, dtype=float)
-        self.dir = d / np.linalg.norm(d)
+        d = d / np.linalg.norm(d)
+        self.dir = (float(d[0]), float(d[1]))
         self.normal = np.array([-self.dir[1], self.dir[0]])
+        self._dir_np = d
         self.angle = math.atan2(-self.dir[1], -self.dir[0])  # head points up the nozzle
         self.crimp = crimp
         self.rng = rng
@@ -72,16 +74,16 @@ class ChainFeeder:
         """Length fed by ``time_s``, counted from the first id this feeder makes."""
         return self.speed * time_s + self.first_id * self.ell
 
-    def _tail_target(self, time_s: float, k: int) -> np.ndarray:
-        return np.asarray(self.path(time_s)) + self.dir * (self.fed_length_m(time_s) - k * self.ell)
-
-    def _centre_target(self, time_s: float, k: int) -> np.ndarray:
-        return self._tail_target(time_s, k) - self.dir * (0.5 * self.ell)
+    def _centre_target(self, time_s: float, k: int) -> tuple[float, float]:
+        """Where the nozzle segment k's centre is at ``time_s`` (m)."""
+        x, y = self.path(time_s)
+        s = self.fed_length_m(time_s) - (k + 0.5) * self.ell
+        return (x + self.dir[0] * s, y + self.dir[1] * s)
 
     def feed_velocity(self, time_s: float, dt_s: float) -> np.ndarray:
         p0 = np.asarray(self.path(time_s))
         p1 = np.asarray(self.path(time_s + dt_s))
-        return self.speed * self.dir + (p1 - p0) / dt_s
+        return self.speed * self._dir_np + (p1 - p0) / dt_s
 
     def stop(self) -> None:
         """Stop feeding; the segment in the nozzle stays there, held by the arm."""
@@ -112,13 +114,12 @@ class ChainFeeder:
             w.join(k + 1, self.crimp.rest_angle(k + 1))
         # drive the nozzle segment to where it must be at the end of this step
         k = self.current
+        (px, py), _ = w.segment_pose(k)
         if self.stopped:
-            target = w.segment_pose(k)[0]
-            target_t = target
+            w.drive(k, (0.0, 0.0), 0.0)
         else:
-            target_t = self._centre_target(time_s + dt_s, k)
-        pos, _ = w.segment_pose(k)
-        w.drive(k, tuple((target_t - pos) / dt_s), 0.0)
+            tx, ty = self._centre_target(time_s + dt_s, k)
+            w.drive(k, ((tx - px) / dt_s, (ty - py) / dt_s), 0.0)
 
     def _start(self, k: int, time_s: float, dt_s: float) -> None:
         v = self.feed_velocity(time_s, dt_s)

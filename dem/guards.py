@@ -10,7 +10,8 @@ energy                    kinetic energy / the most the sources could supply:   
                           total mass x (U^2/2 + g x full fall height)
 joint_stretch             largest joint opening / segment length (frames)        0.25
 overlap                   deepest contact overlap / tow thickness (frames)       1.0
-escaped                   segments outside the walls (frames)                    0
+escaped                   segments outside the walls, through them (frames)      0
+overflow                  segments spilled over the top of the walls (frames)    0
 ========================  =====================================================  ==========
 
 A joint opening a quarter of a link or a full-thickness overlap means the solver has lost the
@@ -74,13 +75,14 @@ class GuardState:
 
     def check_frame(
         self, step: int, joint_stretch: float, overlap_max: float, overlap_p99: float,
-        escaped: int,
+        escaped: int, overflow: int = 0,
     ) -> None:
-        """Fractions: joint opening / length, overlaps / thickness; escaped count."""
+        """Fractions: joint opening / length, overlaps / thickness; escaped (through walls)
+        and overflowed (over their tops) segment counts."""
         self.max_joint_stretch = max(self.max_joint_stretch, joint_stretch)
         self.max_overlap_fraction = max(self.max_overlap_fraction, overlap_max)
         self.overlap_p99_fraction = max(self.overlap_p99_fraction, overlap_p99)
-        self.escaped_segments = max(self.escaped_segments, escaped)
+        self.escaped_segments = max(self.escaped_segments, escaped + overflow)
         lim = self.limits
         if joint_stretch > lim.joint_stretch:
             raise StabilityError("joint_stretch", step, joint_stretch, lim.joint_stretch, REMEDY)
@@ -90,6 +92,12 @@ class GuardState:
             raise StabilityError(
                 "escaped", step, escaped, lim.escaped_segments,
                 "make the walls thicker (jbox.wall_thickness_m) or the step shorter",
+            )
+        if overflow > lim.escaped_segments:
+            raise StabilityError(
+                "overflow", step, overflow, lim.escaped_segments,
+                "the box overfilled: pull off faster (puller.speed_m_per_min), start pulling "
+                "earlier (puller.start_outlet_height_m) or feed less (run.feed_time_s)",
             )
 
     def summary(self) -> dict:

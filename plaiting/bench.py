@@ -17,7 +17,7 @@ import tempfile
 import time
 
 from dem.guards import GuardLimits
-from plaiting.model import compile_model
+from plaiting.model import compile_model, stability_limits
 from plaiting.run import execute
 from plaiting.scenario import load
 from plaiting.scene import build_scene
@@ -41,7 +41,16 @@ def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash"):
         f"run.frame_interval_s={max(steps * dt / 2, dt)!r}", "puller.start_outlet_height_m=0.3",
         f"solver.broad_phase=\"{broad_phase}\"",
     ]
-    model = compile_model(load(DEFAULT, overrides))
+    scn = load(DEFAULT, overrides)
+    # a tall bench box has a longer fall than the default's: keep dt under its tunnelling
+    # limit (both loops use the same dt; the table reports it)
+    limit = stability_limits(scn)["tunnel_h_s"]
+    if dt > limit:
+        dt = 0.9 * limit
+        overrides += [f"solver.dt_s={dt!r}", f"run.sim_time_s={steps * dt!r}",
+                      f"run.frame_interval_s={max(steps * dt / 2, dt)!r}"]
+        scn = load(DEFAULT, overrides)
+    model = compile_model(scn)
     scene = build_scene(model)
     w = scene.world
     b = a + width
@@ -60,14 +69,19 @@ def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash"):
     return model, scene
 
 
-def measure(n: int, steps: int) -> dict:
-    """Segment-steps/s of bare stepping and of the full loop at size ``n``."""
-    model, scene = _packed_scene(n, steps)
+def _bare(n: int, steps: int, broad_phase: str) -> float:
+    _, scene = _packed_scene(n, steps, broad_phase)
     w = scene.world
     t0 = time.perf_counter()
     for _ in range(steps):
         w.step()
-    bare = time.perf_counter() - t0
+    return time.perf_counter() - t0
+
+
+def measure(n: int, steps: int) -> dict:
+    """Segment-steps/s of bare stepping (both broad phases) and of the full loop at ``n``."""
+    bare = _bare(n, steps, "spatial_hash")
+    bare_tree = _bare(n, steps, "bbtree")
     model2, scene2 = _packed_scene(n, steps)
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
@@ -79,9 +93,11 @@ def measure(n: int, steps: int) -> dict:
     return {
         "segments": n,
         "steps": steps,
+        "dt_s": model2.solver.dt_s,
         "bare_segment_steps_per_s": n * steps / bare,
         "full_segment_steps_per_s": n * steps / full,
         "full_over_bare": bare / full,
+        "bare_bbtree_segment_steps_per_s": n * steps / bare_tree,
         "bare_ms_per_step": 1e3 * bare / steps,
         "full_ms_per_step": 1e3 * full / steps,
     }
@@ -94,11 +110,13 @@ def run_bench(sizes: list[int], steps: int) -> dict:
 
 
 def format_bench(res: dict) -> str:
-    lines = [f"dt = {res['dt_s']} s, {res['iterations']} iterations",
-             f"{'segments':>9} {'bare seg-steps/s':>17} {'full seg-steps/s':>17} "
-             f"{'full/bare':>9} {'ms/step':>8}"]
+    lines = [f"default dt = {res['dt_s']} s, {res['iterations']} iterations",
+             f"{'segments':>9} {'dt_s':>9} {'bare seg-steps/s':>17} {'full seg-steps/s':>17} "
+             f"{'full/bare':>9} {'ms/step':>8} {'bbtree seg-steps/s':>19}"]
     for r in res["rows"]:
-        lines.append(f"{r['segments']:>9} {r['bare_segment_steps_per_s']:>17.3g} "
+        lines.append(f"{r['segments']:>9} {r['dt_s']:>9.2e} "
+                     f"{r['bare_segment_steps_per_s']:>17.3g} "
                      f"{r['full_segment_steps_per_s']:>17.3g} {r['full_over_bare']:>9.3f} "
-                     f"{r['full_ms_per_step']:>8.2f}")
+                     f"{r['full_ms_per_step']:>8.2f} "
+                     f"{r['bare_bbtree_segment_steps_per_s']:>19.3g}")
     return "\n".join(lines)

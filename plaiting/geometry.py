@@ -118,6 +118,12 @@ class JBoxGeometry:
         out[(y >= 0) & (x >= a - eps) & (x <= b + eps)] = 2
         return out
 
+    def overflowed(self, points_m: np.ndarray) -> np.ndarray:
+        """Mask (n,) of points outside the box *above* the wall tops: tow that spilled over."""
+        p = np.asarray(points_m, dtype=float).reshape(-1, 2)
+        top = min(self.inlet_height_m, self.outlet_height_m)
+        return (self.region_of(p) < 0) & (p[:, 1] > top)
+
     def centreline_s(self, points_m: np.ndarray) -> np.ndarray:
         """Distance along the duct centreline (n,), from the top of the inlet (s = 0) down
         the inlet, round the bend and up the outlet; NaN outside the box."""

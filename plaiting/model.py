@@ -100,6 +100,14 @@ def _chain(scn: ScenarioDef) -> ChainDef:
     )
 
 
+def _hash_cells(geometry: JBoxGeometry | None, scn: ScenarioDef) -> int:
+    """Spatial-hash cell count: about 10 per shape the box can hold packed (pymunk advice)."""
+    if geometry is None or scn.tow is None:
+        return 10000
+    n = geometry.area_m2() / (scn.tow.segment_length_m * scn.tow.thickness_m)
+    return int(min(max(10 * n, 1000), 2_000_000))
+
+
 def compile_model(scn: ScenarioDef) -> Model:
     """Derive the Model; raises InputError for a scenario that cannot be stable."""
     s = scn.solver
@@ -190,7 +198,7 @@ def compile_model(scn: ScenarioDef) -> Model:
         spatial_hash_cell_m=(2 * scn.tow.segment_length_m if scn.tow else 0.02)
         if s.broad_phase == "spatial_hash"
         else 0.0,
-        spatial_hash_count=20000,
+        spatial_hash_count=_hash_cells(geometry, scn),
         damping=s.damping,
     )
     run = scn.run

@@ -72,16 +72,19 @@ def _frame_stats(scene: Scene, snap: dict) -> tuple[dict, dict, int]:
     gaps = joint_gaps(snap["seg_id"], snap["position_m"], snap["angle_rad"], ell)
     con = w.contacts()
     depth = np.maximum(con["depth_m"], 0.0)
-    escaped = 0
+    escaped = overflow = 0
     if m.geometry is not None and len(snap["seg_id"]):
-        escaped = int(np.count_nonzero(m.geometry.region_of(snap["position_m"]) < 0))
+        outside = m.geometry.region_of(snap["position_m"]) < 0
+        spilled = m.geometry.overflowed(snap["position_m"])
+        overflow = int(np.count_nonzero(spilled))
+        escaped = int(np.count_nonzero(outside & ~spilled))
     stats = {
         "joint_gap_max_m": float(gaps.max()) if gaps.size else 0.0,
         "overlap_p99_m": float(np.quantile(depth, 0.99)) if depth.size else 0.0,
         "overlap_max_m": float(depth.max()) if depth.size else 0.0,
         "n_contacts": float(depth.size),
     }
-    return stats, con, escaped
+    return stats, con, (escaped, overflow)
 
 
 def execute(
@@ -233,7 +236,7 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
     if not check:
         return
     guards.check_frame(step, stats["joint_gap_max_m"] / ell, stats["overlap_max_m"] / thick,
-                       stats["overlap_p99_m"] / thick, escaped)
+                       stats["overlap_p99_m"] / thick, escaped[0], overflow=escaped[1])
 
 
 def _bed_tilt(scene: Scene) -> float:

@@ -292,7 +292,8 @@ def _client(workers: int | None, scheduler: str | None):
     return Client(cluster), cluster
 
 
-def prepare_out_dir(out: str | Path) -> Path:
+def check_out_dir(out: str | Path) -> Path:
+    """The sweep folder, checked (not created): InputError when it cannot be used."""
     d = Path(out)
     if d.exists() and not d.is_dir():
         raise InputError("output is not a folder", f"-o {out}", "give a folder for the sweep")
@@ -300,8 +301,7 @@ def prepare_out_dir(out: str | Path) -> Path:
     if not parent.is_dir():
         raise InputError("output's parent folder does not exist", f"-o {out}",
                          "create it first")
-    d.mkdir(exist_ok=True)
-    if not os.access(d, os.W_OK):
+    if not os.access(d if d.exists() else parent, os.W_OK):
         raise InputError("output folder is not writable", f"-o {out}", "choose another")
     return d
 
@@ -313,18 +313,20 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    d = prepare_out_dir(out_dir).resolve()
-    _write_plan(d, plan)
-    analyses = list(plan.sweep.analyses)
-    todo = {spec.index: file_status(d / f"{spec.name}.h5") != "complete" for spec in plan.runs}
-    rows = {spec.index: base_row(spec, d / f"{spec.name}.h5") for spec in plan.runs}
-    n_skip = sum(1 for v in todo.values() if not v)
     if workers is not None and workers < 1:
         raise InputError("--workers must be at least 1", f"--workers {workers}", "give N >= 1")
+    d = check_out_dir(out_dir).resolve()
     n_workers = min(workers or os.cpu_count() or 1, max(1, len(plan.runs)))
-    client, cluster = _client(n_workers, scheduler)
-    futures = {}
+    client, cluster = _client(n_workers, scheduler)  # before the folder: bad input touches none
+    futures, rows = {}, {}
     try:
+        d.mkdir(exist_ok=True)
+        _write_plan(d, plan)
+        analyses = list(plan.sweep.analyses)
+        todo = {spec.index: file_status(d / f"{spec.name}.h5") != "complete"
+                for spec in plan.runs}
+        rows = {spec.index: base_row(spec, d / f"{spec.name}.h5") for spec in plan.runs}
+        n_skip = sum(1 for v in todo.values() if not v)
         for spec in plan.runs:
             fut = client.submit(run_one, str(plan.base), spec, str(d), analyses,
                                 not todo[spec.index], pure=False,
@@ -350,7 +352,8 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
     except KeyboardInterrupt:
         for fut in futures:
             fut.cancel()
-        write_summary(d, list(rows.values()))
+        if rows:
+            write_summary(d, list(rows.values()))
         raise
     finally:
         client.close()

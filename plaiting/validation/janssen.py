@@ -180,7 +180,8 @@ def run_column(scn: ScenarioDef, section: str, defaults: dict, where: str) -> di
         pos, ang, rest, per_row, rows = serpentine_rows(w, p["fill_height_m"], ell, thick,
                                                         p["row_gap"], p["row_slack"])
     except ValueError as exc:
-        raise InputError(str(exc), where, f"use a wider {section}.width_m or higher fill")
+        raise InputError(str(exc), where,
+                         f"use a wider {section}.width_m or higher fill") from None
     n = len(pos)
     sd = column_solver(scn, thick, ell, n)
     world = World(sd)
