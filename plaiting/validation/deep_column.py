@@ -17,7 +17,8 @@ row's links (``lid_load_factor`` 7: the whole weight, an upper bound on what Jan
 friction would leave; PHYSICS.md's "shorter column loaded on top").
 
 :data:`REMEDIES` are the rungs of the cost ladder: each a list of ``--set`` overrides on top of
-the column; :func:`remedy_ladder` runs them and reports each measure with the wall time.
+the column and :data:`BASE`; :func:`remedy_ladder` runs them and reports each measure with the
+wall time.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ COLUMNS = {
                   "janssen.lid_load_factor=7.0", "janssen.wall_friction=0.3",
                   "tow.thickness_m=0.005", "tow.friction=0.5", "solver.dt_s=0.0005"],
 }
+
+# every ladder rung starts from the default scenario's solver (10 iterations, 1 substep)
+BASE = ["solver.substeps=1", "solver.iterations=10"]
 
 # remedy -> overrides (relative to the column's own dt: "dt/4" rungs set it explicitly)
 REMEDIES = {
@@ -105,7 +109,7 @@ def remedy_ladder(column: str = "inlet", remedies: dict | None = None,
 
     rows = []
     for name, extra in (remedies or REMEDIES).items():
-        r = run_case(CASE, COLUMNS[column] + list(overrides or []) + extra)
+        r = run_case(CASE, BASE + COLUMNS[column] + list(overrides or []) + extra)
         d = r["details"]
         rows.append({"column": column, "remedy": name, "overrides": extra,
                      **{k: d[k] for k in GOALS}, "score": r["error"], "passed": r["passed"],

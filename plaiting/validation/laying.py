@@ -158,7 +158,7 @@ def run(scn: ScenarioDef, where: str = "laying") -> dict:
     err = abs(measured / excess - 1.0) if excess > 0 else math.inf
     lgb = gravito_bending_length(t.bending_stiffness, t.linear_density_kg_per_m)
     ratio = fold_len / lgb if lgb > 0 else math.inf
-    len_ok = len_err <= ell
+    len_ok = len_err <= ell * (1 + 1e-9)  # float rounding of released x l against U t
     ratio_ok = FOLD_RATIO_RANGE[0] <= ratio <= FOLD_RATIO_RANGE[1]
     details = {
         "U_m_per_s": u, "V_m_per_s": v, "U_over_V": u / v, "sweep_width_m": width,
