@@ -19,6 +19,11 @@ LADDERS = {
                 (1e-3, 50, 4)],
     "hanging_chain": [(2e-3, 10, 1), (1e-3, 10, 1), (1e-3, 50, 1), (5e-4, 20, 1),
                       (1e-3, 10, 4)],
+    "janssen": [(1e-3, 10, 1), (5e-4, 10, 1), (5e-4, 30, 1), (1e-3, 10, 4)],
+    # the deep column's other remedies (lid, thicker links, biases): deep_column.REMEDIES
+    "deep_column": [(8e-4, 10, 1), (8e-4, 40, 1), (8e-4, 10, 4), (8e-4, 20, 2),
+                    (8e-4, 30, 4)],
+    "laying": [(1.6e-3, 10, 1), (8e-4, 10, 1), (4e-4, 10, 1), (8e-4, 30, 1)],
 }
 FIELDS = ["case", "dt_s", "iterations", "substeps", "error", "tolerance", "passed", "wall_s",
           "measured", "expected"]
