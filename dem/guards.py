@@ -7,7 +7,8 @@ guard                     measure                                               
 ========================  =====================================================  ==========
 nan                       any non-finite velocity (every step, via the energy)   0 steps
 energy                    kinetic energy / the most the sources could supply:    1.0
-                          total mass x (U^2/2 + g x full fall height)
+                          per segment m (U^2/2 + g x full fall height) plus
+                          the crimp spring energy k theta_rest^2 / 2
 joint_stretch             largest joint opening / segment length (frames)        0.25
 overlap                   deepest contact overlap / tow thickness (frames)       1.0
 escaped                   segments outside the walls, through them (frames)      0

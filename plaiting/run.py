@@ -129,6 +129,10 @@ def execute(
     m_seg, i_seg = chain.segment_mass_kg, chain.segment_moment_kg_m2
     v_src = model.max_speed_m_per_s + 3 * model.jitter_m_per_s
     v_src2 = v_src**2 + (model.puller.speed_m_per_s**2 if model.puller else 0.0)
+    # each segment leaves the nozzle straight: its crimp spring then releases up to this much
+    rest_max = float(np.max(np.abs(model.crimp.rest_angles(np.arange(1, 64))))) \
+        if model.crimp else 0.0
+    e_seg = 0.5 * m_seg * v_src2 + 0.5 * chain.joint_stiffness_N_m_per_rad * rest_max**2
     check_every = max(1, int(round(PULLER_CHECK_S / dt)))
     frame_due = EveryInterval(scn.run.frame_interval_s, dt, model.n_steps)
     n_steps = model.n_steps
@@ -171,7 +175,7 @@ def execute(
             sv2, sw2 = world.velocities_sum_sq()
             ke = 0.5 * m_seg * sv2 + 0.5 * i_seg * sw2
             n_seg = world.n_segments()
-            guards.check_step(step, ke, 0.5 * m_seg * n_seg * v_src2 + 1e-12)
+            guards.check_step(step, ke, n_seg * e_seg + 1e-12)
             emitted = feeder.released * chain.segment_length_m if feeder else 0.0
             pulled = len(puller.pulled) * chain.segment_length_m if puller else 0.0
             series["time_s"].append(step * dt)
