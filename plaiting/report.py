@@ -208,12 +208,12 @@ def fig_tilt_gap(m: dict, out: Path, threshold: float) -> list[str]:
     t, fb = _series(ig, "series_t", "fraction_of_bend_series")
     _, mx = _series(ig, "series_t", "max_m_series")
     if np.isfinite(fb).any() or np.isfinite(mx).any():
-        a2.plot(t, fb, ".-", ms=3, lw=1, label="gap fraction of bend inner wall")
+        h1 = a2.plot(t, fb, ".-", ms=3, lw=1, label="gap: fraction of the bend's inner wall")
         a2.set_ylabel("fraction of bend")
         a3 = a2.twinx()
-        a3.plot(t, 1e3 * mx, ".-", ms=3, lw=1, color="C1", label="largest clearance")
+        h2 = a3.plot(t, 1e3 * mx, ".-", ms=3, lw=1, color="C1", label="largest clearance")
         a3.set_ylabel("largest clearance (mm)", color="C1")
-        a2.legend(loc="upper left", fontsize=8)
+        a2.legend(handles=h1 + h2, loc="upper right", fontsize=8, framealpha=0.8)
     else:
         no_data(a2, ig.get("reason", "no inner gap measured"))
         notes.append("inner gap: " + ig.get("reason", "no inner gap measured"))
@@ -276,7 +276,8 @@ def fig_residence_order(m: dict, out: Path) -> list[str]:
         why = lo.get("reason") or ("no tow pulled off" if not lo.get("n_pulled")
                                    else "no out-of-order blocks")
         no_data(a2, why)
-        notes.append("layer order: " + why)
+        if lo.get("reason") or not lo.get("n_pulled"):
+            notes.append("layer order: " + why)
     a2.set_xlabel("|layer-order offset| (m of tow)")
     a2.set_ylabel("blocks")
     fig.tight_layout()
@@ -297,10 +298,11 @@ def run_summary(m: dict, ts: dict, f_attrs: dict) -> list[str]:
     if ts["mean_deg"] is not None:
         first = ts["first_exceed_s"]
         lines.append(
-            f"Bed tilt (from t = {fmt(ts['bed_from_s'])} s): mean {fmt(ts['mean_deg'])} deg, "
+            f"Bed tilt (measured in {ts['n_frames']:.0f} frames, the first at t = "
+            f"{fmt(ts['bed_from_s'])} s): mean {fmt(ts['mean_deg'])} deg, "
             f"mean |tilt| {fmt(ts['abs_mean_deg'])} deg, std {fmt(ts['std_deg'])} deg, "
             f"largest |tilt| {fmt(ts['abs_max_deg'])} deg; beyond ±{ts['threshold_deg']:g} "
-            f"deg for {100 * ts['frac_beyond']:.0f} % of the time"
+            f"deg in {100 * ts['frac_beyond']:.0f} % of those frames"
             + (f", first at t = {first:.1f} s." if first is not None else ", never."))
     else:
         lines.append("No outlet bed measured: " + bt.get("reason", "run too short") + ".")

@@ -30,6 +30,7 @@ STAT_LABELS = {
     "std_deg": "within-run std of tilt (deg)",
     "frac_beyond": "fraction of time |tilt| > threshold",
     "first_exceed_s": "time to first exceedance (s)",
+    "n_frames": "frames with an outlet bed",
 }
 
 

@@ -230,6 +230,11 @@ def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
     allf = mean_ci([r["tilt"]["frac_beyond"] for r in with_bed])
     if with_bed:
         n_ex = sum(1 for r in with_bed if r["tilt"]["exceeded"])
+        nfr = [r["tilt"]["n_frames"] for r in with_bed]
+        nall = [len(r["t"]) for r in with_bed]
+        summary.append(f"The outlet bed was measured in {int(np.median(nfr))} of "
+                       f"{int(np.median(nall))} frames per run (median); statistics below "
+                       "are over those frames.")
         summary.append(f"Over the runs with a bed: mean |tilt| {_ci_text(allm)} deg (95 % "
                        f"interval over runs); |tilt| beyond {threshold:g} deg for "
                        f"{_ci_text(allf, pct=True)} % of the time; {n_ex} of {len(with_bed)} "
@@ -276,12 +281,14 @@ def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
     for k in keys:
         name = fig_param(done, k, groups[k], out, threshold)
         figs.append(name)
-        rows = [[g["value"], g["n_runs"], g["n_with_bed"], _ci_text(g["mean_deg"]),
+        rows = [[g["value"], g["n_runs"], g["n_with_bed"], _ci_text(g["n_frames"]),
+                 _ci_text(g["mean_deg"]),
                  _ci_text(g["abs_mean_deg"]), _ci_text(g["std_deg"]),
                  _ci_text(g["frac_beyond"], pct=True), f"{g['n_exceeded']}/{g['n_with_bed']}",
                  _ci_text(g["first_exceed_s"])] for g in groups[k]]
         sections.append((f"Tilt against {k}", img(name, f"tilt statistics against {k}")
-                         + table_html([k, "runs", "with bed", "mean tilt (deg)",
+                         + table_html([k, "runs", "with bed", "bed frames per run",
+                                       "mean tilt (deg)",
                                        "mean |tilt| (deg)", "std in run (deg)",
                                        f"% time > {threshold:g} deg", "exceeded",
                                        "first exceedance (s)"], rows)))

@@ -161,4 +161,4 @@ def test_sweep_report_null_then_synthetic_tilt(sweep_dir, tmp_path):
     eff = nums["effects"]["abs_mean_deg"][0]
     assert eff["parameter"] == "emitter.period_s"
     assert eff["range"] == pytest.approx(2.0, abs=0.05)
-    assert "emitter.period_s moves it most" in info["summary"][2]
+    assert any("emitter.period_s moves it most" in line for line in info["summary"])
