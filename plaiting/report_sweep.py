@@ -98,9 +98,13 @@ def fig_param(runs: list[dict], key: str, groups: list[dict], out: Path, thresho
             s = g[stat]
             if s["mean"] is None:
                 continue
-            err = s["half_width"] if s["half_width"] is not None else 0.0
-            ax.errorbar(pos[g["value"]], s["mean"], yerr=err, fmt="o", color="C0", capsize=4,
-                        ms=6)
+            h = s["half_width"] if s["half_width"] is not None else 0.0
+            lo, hi = s["mean"] - h, s["mean"] + h
+            if stat == "frac_beyond":  # a fraction: show the interval within [0, 1]
+                lo, hi = max(lo, 0.0), min(hi, 1.0)
+            ax.errorbar(pos[g["value"]], s["mean"], yerr=[[s["mean"] - lo], [hi - s["mean"]]],
+                        fmt="o", color="C0", capsize=4, ms=6)
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.set_title(STAT_LABELS[stat].replace("threshold", f"{threshold:g} deg"), fontsize=9)
         ax.set_xticks(list(pos.values()), [str(x) for x in xs])
         ax.set_xlabel(key)
