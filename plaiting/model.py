@@ -49,7 +49,6 @@ class Model:
     wall_shape_friction: float
     wall_pair_friction_override: float | None
     max_speed_m_per_s: float
-    frame_every_steps: int
     n_steps: int
     feed_steps: int
 
@@ -217,7 +216,6 @@ def compile_model(scn: ScenarioDef) -> Model:
         wall_shape_friction=wall_f,
         wall_pair_friction_override=wall_override,
         max_speed_m_per_s=v_max,
-        frame_every_steps=max(1, int(round(run.frame_interval_s / s.dt_s))),
         n_steps=n_steps,
         feed_steps=int(round(feed_time / s.dt_s)),
     )

@@ -6,6 +6,9 @@ their own, see :mod:`plaiting.validation`). ``[solver]``, ``[run]`` and ``[outpu
 exist, with the defaults below. Every field states its unit, its default and why; ranges are
 the plant's (from the study-group report) widened for scaled model boxes.
 
+A file may start with ``base = "other.toml"``: it is then merged over that scenario,
+section by section (process variants say only what differs from the default).
+
 Validation happens once, at load time, for the file and any ``--set section.key=value``
 overrides alike: wrong types, values out of range, unknown keys (with the nearest valid name)
 and impossible combinations (a tow thicker than the duct) become one-line
@@ -281,9 +284,9 @@ def validate(raw: dict, where: str) -> ScenarioDef:
         raise _error_from_pydantic(err, where, raw) from None
 
 
-def load(path: str | Path, overrides: list[str] | None = None) -> ScenarioDef:
-    """Read, override and validate a scenario file; raises InputError on any problem."""
-    p = Path(path)
+def _read_raw(p: Path, depth: int = 0) -> dict:
+    """A scenario file's tables; ``base = "other.toml"`` (relative to the file) merges the
+    file over another scenario, section by section, so a variant says only what differs."""
     where = str(p)
     try:
         text = p.read_text()
@@ -296,8 +299,28 @@ def load(path: str | Path, overrides: list[str] | None = None) -> ScenarioDef:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", where, "fix the TOML syntax") from None
-    raw = apply_overrides(raw, overrides or [], where=f"{where}, --set")
-    return validate(raw, where)
+    base = raw.pop("base", None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        raise InputError(f"invalid base = {base!r}", where, "give the base scenario's path")
+    if depth >= 8:
+        raise InputError("base scenarios nest too deep", where, "check for a cycle of bases")
+    merged = _read_raw(p.parent / base, depth + 1)
+    for section, table in raw.items():
+        if isinstance(table, dict) and isinstance(merged.get(section), dict):
+            merged[section] = {**merged[section], **table}
+        else:
+            merged[section] = table
+    return merged
+
+
+def load(path: str | Path, overrides: list[str] | None = None) -> ScenarioDef:
+    """Read, override and validate a scenario file; raises InputError on any problem."""
+    p = Path(path)
+    raw = _read_raw(p)
+    raw = apply_overrides(raw, overrides or [], where=f"{p}, --set")
+    return validate(raw, str(p))
 
 
 def to_toml(scn: ScenarioDef) -> str:

@@ -1,0 +1,46 @@
+"""Every shipped scenario validates and compiles; ``base =`` merges section by section."""
+
+from __future__ import annotations
+
+import glob
+import os
+
+import pytest
+
+from plaiting.errors import InputError
+from plaiting.model import compile_model
+from plaiting.scenario import load, to_toml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FILES = sorted(glob.glob(os.path.join(ROOT, "scenarios", "*.toml"))
+               + glob.glob(os.path.join(ROOT, "scenarios", "variants", "*.toml")))
+
+
+@pytest.mark.parametrize("path", FILES, ids=[os.path.basename(p) for p in FILES])
+def test_shipped_scenario_compiles(path):
+    m = compile_model(load(path))
+    assert m.chain is not None and m.geometry is not None
+    # the stored text is itself a valid scenario that compiles to the same model numbers
+    import tomllib
+
+    from plaiting.scenario import validate
+
+    again = validate(tomllib.loads(to_toml(m.scenario)), "stored")
+    assert again == m.scenario
+
+
+def test_base_merges_over_the_base(tmp_path):
+    (tmp_path / "base.toml").write_text("[run]\nsim_time_s = 5.0\nseed = 3\n")
+    (tmp_path / "v.toml").write_text('base = "base.toml"\n[run]\nseed = 4\n')
+    scn = load(tmp_path / "v.toml")
+    assert scn.run.sim_time_s == 5.0 and scn.run.seed == 4
+
+
+def test_base_cycle_and_missing_base(tmp_path):
+    (tmp_path / "a.toml").write_text('base = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('base = "a.toml"\n')
+    with pytest.raises(InputError, match="nest too deep"):
+        load(tmp_path / "a.toml")
+    (tmp_path / "c.toml").write_text('base = "nope.toml"\n')
+    with pytest.raises(InputError, match="not found"):
+        load(tmp_path / "c.toml")
