@@ -30,7 +30,9 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass
@@ -306,6 +308,10 @@ def check_out_dir(out: str | Path) -> Path:
     return d
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True) -> SweepResult:
     """Run every run of ``plan`` not already complete in ``out_dir``; see the docstring."""
@@ -319,6 +325,10 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
     n_workers = min(workers or os.cpu_count() or 1, max(1, len(plan.runs)))
     client, cluster = _client(n_workers, scheduler)  # before the folder: bad input touches none
     futures, rows = {}, {}
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM as Ctrl-C: cancel what is left, write the summary, close the cluster
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         d.mkdir(exist_ok=True)
         _write_plan(d, plan)
@@ -356,6 +366,8 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
             write_summary(d, list(rows.values()))
         raise
     finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
         client.close()
         if cluster is not None:
             cluster.close()
