@@ -34,14 +34,40 @@ WALL_PARTS = (
 
 @dataclass(frozen=True)
 class JBoxGeometry:
-    """Immutable J-box dimensions (m)."""
+    """Immutable J-box dimensions (m); ``depth_m`` is the box depth c (out of the plane),
+    ``wall_radius_m`` half the wall thickness (0 where only the tow's side matters)."""
 
     width_m: float
     inner_radius_m: float
     inlet_height_m: float
     outlet_height_m: float
     depth_m: float
-    wall_radius_m: float
+    wall_radius_m: float = 0.0
+
+    @classmethod
+    def from_attrs(cls, attrs) -> JBoxGeometry:
+        """From the /geometry attributes of a run file (width_m, inner_radius_m, ...)."""
+        return cls(
+            width_m=float(attrs["width_m"]),
+            inner_radius_m=float(attrs["inner_radius_m"]),
+            inlet_height_m=float(attrs["inlet_height_m"]),
+            outlet_height_m=float(attrs["outlet_height_m"]),
+            depth_m=float(attrs.get("depth_m", 1.0)),
+            wall_radius_m=0.5 * float(attrs.get("wall_thickness_m", 0.0)),
+        )
+
+    @property
+    def centre_radius_m(self) -> float:
+        return self.inner_radius_m + 0.5 * self.width_m
+
+    @property
+    def bend_length_m(self) -> float:
+        """Length of the centre arc of the bend, pi r_c (m)."""
+        return math.pi * self.centre_radius_m
+
+    @property
+    def centreline_length_m(self) -> float:
+        return self.inlet_height_m + self.bend_length_m + self.outlet_height_m
 
     @property
     def a(self) -> float:

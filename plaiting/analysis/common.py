@@ -27,51 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plaiting.geometry import JBoxGeometry
+
+__all__ = ["JBoxGeometry", "TowShape"]
+
 INLET, BEND, OUTLET, OUTSIDE = 0, 1, 2, -1
-
-
-@dataclass(frozen=True)
-class JBoxGeometry:
-    """J-box dimensions in metres; ``depth_m`` is the box depth c (out of the plane)."""
-
-    inner_radius_m: float
-    width_m: float
-    inlet_height_m: float
-    outlet_height_m: float
-    depth_m: float
-
-    @property
-    def a(self) -> float:
-        return self.inner_radius_m
-
-    @property
-    def b(self) -> float:
-        return self.inner_radius_m + self.width_m
-
-    @property
-    def centre_radius_m(self) -> float:
-        return self.inner_radius_m + 0.5 * self.width_m
-
-    @property
-    def bend_length_m(self) -> float:
-        """Length of the centre arc of the bend, pi r_c (m)."""
-        return math.pi * self.centre_radius_m
-
-    @property
-    def centreline_length_m(self) -> float:
-        return self.inlet_height_m + self.bend_length_m + self.outlet_height_m
-
-    @classmethod
-    def from_attrs(cls, attrs) -> JBoxGeometry:
-        """From the /geometry attributes of a run file (width_m, inner_radius_m, ...)."""
-        depth = float(attrs.get("depth_m", 1.0))
-        return cls(
-            inner_radius_m=float(attrs["inner_radius_m"]),
-            width_m=float(attrs["width_m"]),
-            inlet_height_m=float(attrs["inlet_height_m"]),
-            outlet_height_m=float(attrs["outlet_height_m"]),
-            depth_m=depth,
-        )
 
 
 @dataclass(frozen=True)
