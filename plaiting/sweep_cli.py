@@ -26,7 +26,7 @@ them (OUT/report.json). One run file: box snapshots coloured by lay time, bed ti
 gap against time, bulk density along the centreline, residence-time distribution, layer-order
 offsets. A sweep folder (with summary.parquet or summary.csv): tilt statistics per parameter
 value (mean |tilt|, spread, fraction of time beyond --threshold, time to first exceedance)
-with 95 %% t-intervals over seeds, and which parameter moves tilt most. Several run files: a
+with 95 % t-intervals over seeds, and which parameter moves tilt most. Several run files: a
 comparison table and one page per run. Bed tilt is in degrees, positive when the outer-wall
 side of the outlet bed is higher."""
 
