@@ -140,7 +140,7 @@ def fig_series(runs: list[dict], keys: list[str], out: Path, threshold: float) -
             t = np.array([math.nan if v is None else v for v in r["t"]], float)
             d = np.array([math.nan if v is None else v for v in r["deg"]], float)
             if np.isfinite(d).any():
-                ax.plot(t, d, lw=0.9, label=f"seed {r['seed']}")
+                ax.plot(t, d, ".-", lw=0.9, ms=2, label=f"seed {r['seed']}")
                 drawn += 1
         if not drawn:
             no_data(ax, "no outlet bed in these runs")
@@ -207,12 +207,16 @@ def fig_effects(eff: dict[str, list[dict]], out: Path) -> str:
 
 
 def _ci_text(s: dict, digits: int = 3, pct: bool = False) -> str:
+    """'mean [low, high]' (95 % interval); a percentage's interval kept within [0, 100]."""
     if s["mean"] is None:
         return "n/a"
     k = 100.0 if pct else 1.0
     if s["half_width"] is None:
-        return f"{k * s['mean']:.{digits}g}"
-    return f"{k * s['mean']:.{digits}g} ± {k * s['half_width']:.2g}"
+        return f"{k * s['mean']:.{digits}g} (one run)"
+    lo, hi = k * s["ci_low"], k * s["ci_high"]
+    if pct:
+        lo, hi = max(lo, 0.0), min(hi, 100.0)
+    return f"{k * s['mean']:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
 
 
 def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
@@ -227,8 +231,11 @@ def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
                and math.isfinite(r["wall_s"]))
 
     # summary lines
-    summary = [f"{len(runs)} runs ({len(done)} complete, {len(failed)} failed or unfinished, "
-               f"{len(done) - len(with_bed)} complete without an outlet bed); "
+    counts: dict[str, int] = {}
+    for r in runs:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    summary = [f"{len(runs)} runs (" + ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
+               + f"; {len(done) - len(with_bed)} complete without an outlet bed); "
                f"{wall / 60:.1f} min of run wall time in all."]
     allm = mean_ci([r["tilt"]["abs_mean_deg"] for r in with_bed])
     allf = mean_ci([r["tilt"]["frac_beyond"] for r in with_bed])
@@ -275,7 +282,8 @@ def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
                      "tilt statistics): " + ", ".join(r["name"] for r in done
                                                       if r["tilt"]["mean_deg"] is None))
     if failed:
-        notes.append(f"{len(failed)} runs failed or unfinished; see the table at the end.")
+        notes.append(f"{len(failed)} runs not complete (failed, interrupted or not run yet): "
+                     "see the table at the end.")
     if with_bed and any(g["first_exceed_s"]["n"] < g["n_with_bed"] for gs in groups.values()
                         for g in gs):
         notes.append("Time to first exceedance is averaged over the runs that exceeded the "
