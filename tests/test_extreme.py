@@ -25,7 +25,10 @@ DEFAULT = os.path.join(ROOT, "scenarios", "default.toml")
 # (name, overrides, refused up front?, remedy that must then run)
 CASES = [
     ("stiff x100", ["tow.bending_stiffness=5e-3"], "bending spring", ["solver.substeps=4"]),
-    ("100 m/min", ["emitter.speed_m_per_min=100.0", "puller.speed_m_per_min=100.0"], None, []),
+    # at 100 m/min the default box overfills in ~11 s (the overflow guard names it): feed
+    # 6 s (10 m of tow), so the packed run tests stability at speed, not the box's capacity
+    ("100 m/min", ["emitter.speed_m_per_min=100.0", "puller.speed_m_per_min=100.0",
+                   "run.feed_time_s=6.0"], None, []),
     ("friction 0", ["tow.friction=0.0", "jbox.wall_friction=0.0"], None, []),
     ("tow friction 0, wall 0.3", ["tow.friction=0.0", "jbox.wall_friction=0.3"], None, []),
     ("friction 1", ["tow.friction=1.0", "jbox.wall_friction=1.0"], None, []),
