@@ -110,3 +110,22 @@ def test_hanging_chain_angles_and_stretch(links):
     r = run_case("hanging_chain", [f"hanging_chain.links={links}"])
     assert r["abs_error"] <= 1e-3, r  # rad
     assert r["details"]["max_joint_stretch"] <= 5e-3, r
+
+
+def test_every_case_has_a_ladder():
+    from plaiting.validation import CASES
+    from plaiting.validation.ladder import LADDERS
+
+    assert set(CASES) == set(LADDERS)
+    assert all(len(LADDERS[c]) >= 4 for c in CASES)
+
+
+@pytest.mark.physics
+def test_jbox_mass_balance_to_the_segment():
+    """Tolerance: exactly 0 segments lost or outside the walls; emitted = U t within one
+    segment; tow was pulled off."""
+    from plaiting.validation import run_case
+
+    r = run_case("mass_balance")
+    assert r["measured"] == 0 and r["details"]["emitted_within_one_segment"]
+    assert r["details"]["pulled_off"] and r["passed"]

@@ -13,7 +13,7 @@ from pathlib import Path
 from plaiting.errors import InputError, nearest
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "validation"
-CASES = ("capstan", "hanging_chain", "janssen", "deep_column", "laying")
+CASES = ("capstan", "hanging_chain", "janssen", "deep_column", "laying", "mass_balance")
 
 
 def case_module(name: str):
@@ -27,6 +27,8 @@ def case_module(name: str):
         from plaiting.validation import deep_column as mod
     elif name == "laying":
         from plaiting.validation import laying as mod
+    elif name == "mass_balance":
+        from plaiting.validation import mass_balance as mod
     else:
         raise InputError(f"unknown validation case '{name}'", "jbox validate",
                          nearest(name, list(CASES)))
