@@ -80,9 +80,15 @@ def cmd_run(args) -> int:
 def analyse_file(path: str, only: list[str] | None = None) -> dict:
     import h5py
 
+    from plaiting.analysis.process import ANALYSERS
     from plaiting.analysis.run_metrics import mass_balance, run_info, stability
+    from plaiting.errors import nearest
     from plaiting.geometry import JBoxGeometry
 
+    known = ["mass_balance", "stability", "run", *ANALYSERS]
+    for name in only or []:
+        if name not in known:
+            raise InputError(f"unknown analyser '{name}'", "--only", nearest(name, known))
     if not os.path.exists(path):
         raise InputError("run file not found", path, "check the path")
     try:
@@ -105,12 +111,11 @@ def analyse_file(path: str, only: list[str] | None = None) -> dict:
             "stability": stability(f),
             "run": run_info(f),
         }
-        try:
-            from plaiting.analysis.process import process_metrics
-        except ImportError:
-            process_metrics = None
+        from plaiting.analysis.process import process_metrics
         if process_metrics is not None:
-            out.update(process_metrics(f, set(only) if only else None))
+            wanted = set(only) & set(ANALYSERS) if only else None
+            if wanted is None or wanted:
+                out.update(process_metrics(f, wanted))
     if only:
         keep = set(only) | {"run"}
         out = {k: v for k, v in out.items() if k in keep}
@@ -119,6 +124,14 @@ def analyse_file(path: str, only: list[str] | None = None) -> dict:
 
 def cmd_analyse(args) -> int:
     res = analyse_file(args.run, args.only)
+    if not args.no_write and not args.run.endswith(".partial") and os.access(args.run, os.W_OK):
+        from plaiting.analysis.process import write_analysis
+
+        try:
+            write_analysis(args.run, res)
+        except (OSError, BlockingIOError):
+            sys.stderr.write(f"note: could not store the analysis in {args.run} "
+                             "(open elsewhere?); printed only\n")
     if args.json:
         print(json.dumps(res, indent=2, default=_json_default))
     else:
@@ -198,6 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("run", help="run file (RUN.h5)")
     a.add_argument("--json", action="store_true", help="print JSON")
     a.add_argument("--only", nargs="+", metavar="NAME", help="only these analysers")
+    a.add_argument("--no-write", action="store_true",
+                   help="do not store the results in the run file's /analysis group")
     a.set_defaults(func=cmd_analyse)
 
     rc = sub.add_parser("record", help="make a Rerun recording from a run file")

@@ -108,3 +108,8 @@ def test_analyse_bad_file(tmp_path, capsys):
     assert code == 2 and "not a readable HDF5 run file" in err
     code, err = _run_cli(["analyse", str(tmp_path / "none.h5")], capsys)
     assert code == 2 and "run file not found" in err
+
+
+def test_analyse_unknown_analyser_is_one_line(tmp_path, capsys):
+    code, err = _run_cli(["analyse", str(tmp_path / "x.h5"), "--only", "bed_tlt"], capsys)
+    assert code == 2 and "did you mean 'bed_tilt'" in err
