@@ -228,12 +228,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("path", help="RUN.rrd, or RUN.h5 (recorded next to it first)")
     v.set_defaults(func=cmd_view)
 
-    try:
-        from plaiting.validation.cli import add_validate_parser
-    except ImportError:
-        add_validate_parser = None
-    if add_validate_parser is not None:
-        add_validate_parser(sub)
+    from plaiting.sweep_cli import add_sweep_parsers
+    from plaiting.validation.cli import add_validate_parser
+
+    add_validate_parser(sub)
+    add_sweep_parsers(sub)
 
     b = sub.add_parser("bench", help="throughput of the run loop against bare space.step")
     b.add_argument("--json", action="store_true", help="print JSON")
