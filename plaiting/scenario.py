@@ -284,21 +284,28 @@ def validate(raw: dict, where: str) -> ScenarioDef:
         raise _error_from_pydantic(err, where, raw) from None
 
 
-def _read_raw(p: Path, depth: int = 0) -> dict:
-    """A scenario file's tables; ``base = "other.toml"`` (relative to the file) merges the
-    file over another scenario, section by section, so a variant says only what differs."""
+def read_toml(p: Path, what: str) -> tuple[dict, str]:
+    """A TOML file's tables and text; missing, unreadable or malformed files are one-line
+    InputErrors naming ``what`` the file is (scenario, sweep)."""
     where = str(p)
     try:
         text = p.read_text()
     except FileNotFoundError:
-        raise InputError("scenario file not found", where, "check the path") from None
+        raise InputError(f"{what} file not found", where, "check the path") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read scenario file ({exc.__class__.__name__})", where,
+        raise InputError(f"cannot read {what} file ({exc.__class__.__name__})", where,
                          "check the file is readable TOML text") from None
     try:
-        raw = tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", where, "fix the TOML syntax") from None
+
+
+def _read_raw(p: Path, depth: int = 0) -> dict:
+    """A scenario file's tables; ``base = "other.toml"`` (relative to the file) merges the
+    file over another scenario, section by section, so a variant says only what differs."""
+    where = str(p)
+    raw, _ = read_toml(p, "scenario")
     base = raw.pop("base", None)
     if base is None:
         return raw

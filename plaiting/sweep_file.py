@@ -28,7 +28,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -36,6 +35,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from plaiting.errors import InputError, nearest
+from plaiting.scenario import read_toml
 
 ALWAYS = ("mass_balance", "stability", "run")
 DEFAULT_ANALYSES = ["bed_tilt", "inner_gap", "residence", "layer_order", "density_profile"]
@@ -179,17 +179,7 @@ def load_sweep(path: str | Path, validate_runs: bool = True) -> SweepPlan:
 
     p = Path(path)
     where = str(p)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise InputError("sweep file not found", where, "check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read sweep file ({exc.__class__.__name__})", where,
-                         "check the file is readable TOML text") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML: {exc}", where, "fix the TOML syntax") from None
+    raw, text = read_toml(p, "sweep")
     extra = [k for k in raw if k != "sweep"]
     if "sweep" not in raw:
         raise InputError("no [sweep] table", where, "put the sweep keys under [sweep]")
