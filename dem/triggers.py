@@ -11,11 +11,14 @@ from __future__ import annotations
 class EveryInterval:
     """Fires at the steps nearest to t = k * interval_s (k = 1, 2, ...) and at the last step."""
 
-    def __init__(self, interval_s: float, dt_s: float, last_step: int) -> None:
+    def __init__(self, interval_s: float, dt_s: float, last_step: int, after_step: int = 0):
+        """``after_step``: the trigger starts after this step (a resumed run)."""
         self.interval = interval_s
         self.dt = dt_s
         self.last_step = last_step
         self.k = 1
+        while after_step * dt_s >= self.k * interval_s - 0.5 * dt_s:
+            self.k += 1
 
     def __call__(self, step: int) -> bool:
         t = step * self.dt

@@ -52,6 +52,12 @@ class SolverDef:
     damping: float = 1.0
 
 
+def _set_friction(arbiter, space, data) -> None:
+    """pre_solve handler: the pair's friction from the handler's data (module level, so a
+    space with it still pickles)."""
+    arbiter.friction = data["mu"]
+
+
 class World:
     """A pymunk space with static wall parts and one chain addressed by segment id."""
 
@@ -74,6 +80,7 @@ class World:
         self._spring: dict[int, pymunk.DampedRotarySpring] = {}
         self._seg_of_body: dict[int, int] = {}
         self._wall_bodies: list[pymunk.Body] = []
+        self._wall_parts: list[int] = []  # part index of each wall body
         self._wall_of_body: dict[int, int] = {}
         self._buf = pb.Buffer()
         self._id_map_dirty = True
@@ -96,6 +103,7 @@ class World:
             shapes.append(sh)
         self.space.add(body, *shapes)
         self._wall_bodies.append(body)
+        self._wall_parts.append(part_index)
         self._wall_of_body[body.id] = part_index
 
     def add_wall_disc(
@@ -109,6 +117,7 @@ class World:
         sh.filter = pymunk.ShapeFilter(categories=WALL_CATEGORY)
         self.space.add(body, sh)
         self._wall_bodies.append(body)
+        self._wall_parts.append(part_index)
         self._wall_of_body[body.id] = part_index
 
     def set_wall_part_velocity(self, part_index: int, velocity_m_per_s: tuple[float, float]):
@@ -124,10 +133,8 @@ class World:
         """Force the friction of chain-wall contacts to ``mu`` (only needed when the product
         rule cannot express it, i.e. a frictionless chain against a rough wall)."""
 
-        def pre_solve(arbiter, space, data):
-            arbiter.friction = mu
-
-        self.space.on_collision(collision_type, WALL_COLLISION_TYPE, pre_solve=pre_solve)
+        self.space.on_collision(collision_type, WALL_COLLISION_TYPE, pre_solve=_set_friction,
+                                data={"mu": mu})
 
     # -- chain ----------------------------------------------------------------------------
     def set_chain(self, chain: ChainDef) -> None:
@@ -291,6 +298,21 @@ class World:
     def constraint_force_N(self, handle) -> float:
         """Magnitude of a constraint's force over the last step."""
         return float(handle.impulse) / self.substep_dt
+
+    # -- checkpoints --------------------------------------------------------------------------
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_buf"] = None  # cffi buffers do not pickle; made anew on load
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._buf = pb.Buffer()
+        # body ids are addresses: new after a load
+        self._seg_of_body = {b.id: k for k, b in self._bodies.items()}
+        self._wall_of_body = {b.id: i for b, i in zip(self._wall_bodies, state["_wall_parts"],
+                                                     strict=True)}
+        self._id_map_dirty = True
 
     # -- stepping ---------------------------------------------------------------------------
     def step(self, before_substep=None) -> None:

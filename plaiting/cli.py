@@ -77,6 +77,35 @@ def cmd_run(args) -> int:
     return 130 if res.status == "interrupted" else 0
 
 
+def cmd_resume(args) -> int:
+    import h5py
+
+    from plaiting import checkpoint
+    from plaiting.run import resume
+
+    run = args.run[: -len(".partial")] if args.run.endswith(".partial") else args.run
+    present = [p for p in (run, run + ".partial") if os.path.exists(p)]
+    if not present:
+        raise InputError("run file not found", args.run, "check the path")
+    if not os.path.exists(checkpoint.ckpt_path(run)):
+        raise InputError("no checkpoint to resume from", checkpoint.ckpt_path(run),
+                         "the run ended complete, or stopped before its first checkpoint "
+                         "(run.checkpoint_interval_s): run it again")
+    if os.path.exists(run) and not os.path.exists(run + ".partial"):
+        with h5py.File(run, "r") as f:
+            if f.attrs.get("status") == "complete":
+                raise InputError("run is already complete", run, "nothing to resume")
+    try:
+        res = resume(run, progress=not args.quiet and sys.stderr.isatty())
+    except (ValueError, EOFError, ImportError, AttributeError) as exc:
+        raise InputError(f"unusable checkpoint ({exc.__class__.__name__})",
+                         checkpoint.ckpt_path(run), "run the scenario again") from None
+    if not args.quiet:
+        print(f"{res.status}: resumed to step {res.steps}, {res.sim_time_s:.2f} s simulated "
+              f"-> {res.path}")
+    return 130 if res.status == "interrupted" else 0
+
+
 def analyse_file(path: str, only: list[str] | None = None) -> dict:
     import h5py
 
@@ -204,6 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     r.add_argument("--force", action="store_true", help="overwrite existing outputs")
     r.set_defaults(func=cmd_run)
+
+    rs = sub.add_parser("resume", help="continue an interrupted or killed run from its last "
+                        "checkpoint")
+    rs.add_argument("run", help="run file (RUN.h5, or RUN.h5.partial of a killed run)")
+    rs.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    rs.set_defaults(func=cmd_resume)
 
     a = sub.add_parser("analyse", help="metrics of a run file", description=(
         "Metrics of a run: mass_balance, stability, run, and the process analysers. "

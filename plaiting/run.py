@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import signal
 import sys
@@ -29,6 +30,7 @@ from dem.chain import joint_gaps
 from dem.guards import GuardLimits, GuardState, StabilityError
 from dem.io.runfile import SERIES_NAMES, RunFileWriter, WallPolyline
 from dem.triggers import EveryInterval
+from plaiting import checkpoint
 from plaiting.geometry import WALL_PARTS
 from plaiting.model import G, Model
 from plaiting.scenario import to_toml
@@ -103,11 +105,10 @@ def execute(
     """
     scn = model.scenario
     scene = scene if scene is not None else build_scene(model)
-    world, feeder, puller = scene.world, scene.feeder, scene.puller
     chain = model.chain
-    dt = model.solver.dt_s
     walls = [WallPolyline(p, i, scene.walls_face[p]) for i, p in enumerate(WALL_PARTS)
              if p in scene.walls_face]
+    checkpoint.remove(out_path)  # a stale checkpoint of an earlier run of this name
     writer = RunFileWriter(
         out_path,
         scenario_toml=to_toml(scn),
@@ -125,6 +126,32 @@ def execute(
         with_contacts=scn.outputs.contacts,
     )
     guards = GuardState(guard_limits) if guard_limits else GuardState()
+    return _loop(scene, writer, guards, 0, 0.0, progress=progress, recorder=recorder)
+
+
+def resume(out_path: str, *, progress: bool = False) -> RunResult:
+    """Continue the run of ``out_path`` from its last checkpoint (``out_path.ckpt``).
+
+    The run file (final name if it was interrupted, ``.partial`` if it was killed) is cut
+    back to the checkpoint and the loop goes on from there to the scenario's end.
+    """
+    ck = checkpoint.load(out_path)
+    if os.path.exists(out_path) and not os.path.exists(out_path + ".partial"):
+        os.replace(out_path, out_path + ".partial")  # write under the temporary name again
+    writer = RunFileWriter.reopen(out_path, ck.counts)
+    return _loop(ck.scene, writer, ck.guards, ck.step, ck.wall_s, progress=progress,
+                 recorder=None)
+
+
+def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: int,
+          wall_before_s: float, *, progress: bool, recorder) -> RunResult:
+    """Steps ``start_step`` .. n_steps of ``scene``'s model, writing to ``writer``."""
+    model = scene.model
+    scn = model.scenario
+    world, feeder, puller = scene.world, scene.feeder, scene.puller
+    chain = model.chain
+    dt = model.solver.dt_s
+    out_path = writer.path
     series = {k: [] for k in SERIES_NAMES}
     m_seg, i_seg = chain.segment_mass_kg, chain.segment_moment_kg_m2
     v_src = model.max_speed_m_per_s + 3 * model.jitter_m_per_s
@@ -134,12 +161,17 @@ def execute(
         if model.crimp else 0.0
     e_seg = 0.5 * m_seg * v_src2 + 0.5 * chain.joint_stiffness_N_m_per_rad * rest_max**2
     check_every = max(1, int(round(PULLER_CHECK_S / dt)))
-    frame_due = EveryInterval(scn.run.frame_interval_s, dt, model.n_steps)
     n_steps = model.n_steps
+    frame_due = EveryInterval(scn.run.frame_interval_s, dt, n_steps, start_step)
+    ckpt_due = None
+    if scn.run.checkpoint_interval_s > 0:
+        ckpt_due = EveryInterval(scn.run.checkpoint_interval_s, dt, -1, start_step)
     status, reason = "complete", ""
-    step = 0
+    step = start_step
     t_wall0 = time.perf_counter()
     bar = _progress_bar(scn.run.sim_time_s) if progress else None
+    if bar is not None:
+        bar.update(step * dt)
     # Ctrl-C / SIGTERM set a flag; the loop stops at the next step boundary, so the state
     # written last is whole (no half-done release or removal)
     stop = {"signal": None}
@@ -187,9 +219,17 @@ def execute(
             series["pulled_m"].append(pulled)
             if frame_due(step):
                 _write_frame(scene, writer, guards, series, step, recorder)
+                if ckpt_due is not None and ckpt_due(step) and step < n_steps:
+                    # continue from the restored copy: resumed and unbroken runs then agree
+                    wall = wall_before_s + time.perf_counter() - t_wall0
+                    ck = checkpoint.save(out_path, checkpoint.Checkpoint(
+                        scene, step, guards, wall, writer.counts()))
+                    scene, guards = ck.scene, ck.guards
+                    world, feeder, puller = scene.world, scene.feeder, scene.puller
                 if bar is not None:
                     bar.update(step * dt - bar.n)
-                    bar.set_postfix_str(f"{step / (time.perf_counter() - t_wall0):.0f} steps/s")
+                    bar.set_postfix_str(
+                        f"{(step - start_step) / (time.perf_counter() - t_wall0):.0f} steps/s")
     except KeyboardInterrupt:
         status, reason = "interrupted", f"interrupted at step {step}"
         _write_frame(scene, writer, guards, series, step, recorder, check=False)
@@ -201,7 +241,7 @@ def execute(
             signal.signal(sig, handler)
         if bar is not None:
             bar.close()
-        wall = time.perf_counter() - t_wall0
+        wall = wall_before_s + time.perf_counter() - t_wall0
         if series["time_s"]:
             writer.append_series(series)
         writer.write_tow(**scene.record.arrays(chain.segment_length_m, model.crimp))
@@ -213,6 +253,8 @@ def execute(
         if recorder is not None:
             recorder.close()
         writer.close(status, reason)
+        if status == "complete":
+            checkpoint.remove(out_path)
     return RunResult(out_path, status, step, step * dt, wall, reason)
 
 

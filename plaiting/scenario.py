@@ -150,6 +150,8 @@ class RunDef(_Section):
     frame_interval_s: float = Field(0.5, gt=0, description="time between written frames")
     feed_time_s: float | None = Field(None, gt=0, description="stop feeding after this "
                                       "time; default: feed for the whole run")
+    checkpoint_interval_s: float = Field(10.0, ge=0, description="time between checkpoints "
+                                         "that 'jbox resume' continues from; 0 = none")
 
 
 class OutputsDef(_Section):

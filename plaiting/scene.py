@@ -26,6 +26,11 @@ class TowRecord:
     laid_time_s: list[float] = field(default_factory=list)
     pulled_time_s: list[float] = field(default_factory=list)
 
+    def on_release(self, seg_id: int, time_s: float) -> None:
+        """The feeder released ``seg_id`` at ``time_s``."""
+        self.laid_time_s.append(time_s)
+        self.pulled_time_s.append(np.nan)
+
     def arrays(self, segment_length_m: float, crimp) -> dict[str, np.ndarray]:
         n = len(self.laid_time_s)
         ids = np.arange(n)
@@ -72,11 +77,6 @@ def build_scene(model: Model) -> Scene:
                 model.wall_pair_friction_override, model.chain.collision_type
             )
     if model.arm is not None and model.chain is not None:
-
-        def on_release(seg_id: int, time_s: float) -> None:
-            record.laid_time_s.append(time_s)
-            record.pulled_time_s.append(np.nan)
-
         feeder = ChainFeeder(
             world,
             model.arm,
@@ -85,7 +85,7 @@ def build_scene(model: Model) -> Scene:
             model.crimp,
             np.random.default_rng([model.scenario.run.seed, 1]),
             lateral_jitter_m_per_s=model.jitter_m_per_s,
-            on_release=on_release,
+            on_release=record.on_release,
         )
     puller = None
     if model.puller is not None and model.chain is not None:

@@ -62,6 +62,7 @@ SERIES_NAMES = (
     "emitted_m",
     "pulled_m",
 )
+ROW_DATASETS = ("seg_id", "position_m", "angle_rad", "velocity_m_per_s")  # per segment row
 FRAME_STATS = ("joint_gap_max_m", "overlap_p99_m", "overlap_max_m", "n_contacts")
 
 
@@ -167,6 +168,38 @@ class RunFileWriter:
         self._n_contacts = 0
         self._n_tow_written = 0
         f.flush()
+
+    # -- resuming ---------------------------------------------------------------------------
+    def counts(self) -> dict[str, int]:
+        """Lengths of the growing datasets now (what a checkpoint must truncate back to)."""
+        c = {"frames": self.frames["time_s"].shape[0], "rows": self._n_rows,
+             "series": self.series["time_s"].shape[0], "contacts": self._n_contacts}
+        return c
+
+    @classmethod
+    def reopen(cls, path: str, counts: dict[str, int]) -> RunFileWriter:
+        """Reopen ``path + '.partial'`` for appending, cut back to ``counts`` (a checkpoint's
+        :meth:`counts`): frames, rows, series and contacts written after it are dropped."""
+        self = cls.__new__(cls)
+        self.path = path
+        self.tmp_path = path + ".partial"
+        f = h5py.File(self.tmp_path, "r+")
+        self.f = f
+        self.tow, self.frames, self.series = f["tow"], f["frames"], f["series"]
+        self.contacts = f["contacts"] if "contacts" in f else None
+        n_frames, n_rows = counts["frames"], counts["rows"]
+        for name, ds in self.frames.items():
+            ds.resize(n_rows if name in ROW_DATASETS else n_frames, axis=0)
+        for ds in self.series.values():
+            ds.resize(counts["series"], axis=0)
+        if self.contacts is not None:
+            for name, ds in self.contacts.items():
+                ds.resize(n_frames if name in ("start", "count") else counts["contacts"], axis=0)
+        self._n_rows, self._n_contacts = n_rows, counts["contacts"]
+        self._n_tow_written = self.tow["laid_time_s"].shape[0]
+        f.attrs["status"] = "running"
+        f.flush()
+        return self
 
     # -- per-segment tow data -------------------------------------------------------------
     def write_tow(

@@ -1,0 +1,49 @@
+"""Checkpoints: a killed run resumed from its last checkpoint ends with the same numbers as
+the run that was never stopped."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import h5py
+
+from plaiting.cli import main
+from tests.test_run import _digest
+
+SETS = ["--set", "run.checkpoint_interval_s=0.5", "--sim-time", "4.0", "--quiet"]
+
+
+def test_killed_then_resumed_equals_unbroken(small_scenario, tmp_path):
+    a = tmp_path / "a.h5"
+    assert main(["run", str(small_scenario), "-o", str(a), *SETS]) == 0
+    assert not os.path.exists(str(a) + ".ckpt")  # a complete run drops its checkpoint
+
+    b = tmp_path / "b.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "plaiting.cli", "run", str(small_scenario),
+                             "-o", str(b), *SETS])
+    ck = str(b) + ".ckpt"
+    t0 = time.time()
+    while not os.path.exists(ck) and time.time() - t0 < 60:
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait()
+    assert os.path.exists(ck), "no checkpoint was written"
+    if b.exists():  # the run beat the kill: nothing to resume, the test proves nothing
+        raise AssertionError("run finished before it could be killed; make it longer")
+    assert main(["resume", str(b), "--quiet"]) == 0
+    with h5py.File(b) as f:
+        assert f.attrs["status"] == "complete"
+    assert _digest(a) == _digest(b)
+
+
+def test_resume_refuses_what_it_cannot_continue(small_scenario, tmp_path, capsys):
+    out = tmp_path / "c.h5"
+    assert main(["resume", str(out)]) == 2
+    assert "run file not found" in capsys.readouterr().err
+    assert main(["run", str(small_scenario), "-o", str(out), "--sim-time", "0.5",
+                 "--quiet"]) == 0
+    assert main(["resume", str(out)]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
