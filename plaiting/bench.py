@@ -4,7 +4,8 @@ For each size N, a plant-width J-box (w = 0.5 m) is built with N segments alread
 rows in the inlet (a packed pile, about 4 200 contacts per 2 000 segments) and the arm
 feeding on top. Two identical scenes are built: one is stepped with nothing but the world's
 step (``World.step``: pymunk's ``space.step``, same dt and iterations), the other by the run
-loop itself (arm, puller, per-step series, guards, frames to an HDF5 file). The figures are
+loop itself (arm, puller, per-step series, guards, frames to an HDF5 file at the scenario's
+frame interval, checkpoints at its checkpoint interval). The figures are
 segment-steps per second of each and their ratio, and the cost per step against N. These
 are figures to read, not a test: run ``jbox bench`` on the machine in question.
 """
@@ -38,7 +39,7 @@ def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash"):
         f"jbox.width_m={width}", f"jbox.inner_radius_m={a}",
         f"jbox.inlet_height_m={height:.3f}", "jbox.outlet_height_m=0.5",
         "emitter.drop_height_m=0.0", f"run.sim_time_s={steps * dt!r}",
-        f"run.frame_interval_s={max(steps * dt / 2, dt)!r}", "puller.start_outlet_height_m=0.3",
+        "puller.start_outlet_height_m=0.3",
         f"solver.broad_phase=\"{broad_phase}\"",
     ]
     scn = load(DEFAULT, overrides)
@@ -47,8 +48,7 @@ def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash"):
     limit = stability_limits(scn)["tunnel_h_s"]
     if dt > limit:
         dt = 0.9 * limit
-        overrides += [f"solver.dt_s={dt!r}", f"run.sim_time_s={steps * dt!r}",
-                      f"run.frame_interval_s={max(steps * dt / 2, dt)!r}"]
+        overrides += [f"solver.dt_s={dt!r}", f"run.sim_time_s={steps * dt!r}"]
         scn = load(DEFAULT, overrides)
     model = compile_model(scn)
     scene = build_scene(model)

@@ -273,7 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print JSON")
     b.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 5000, 10000, 20000],
                    help="segment counts to measure")
-    b.add_argument("--steps", type=int, default=200, help="steps timed per measurement")
+    b.add_argument("--steps", type=int, default=625,
+                   help="steps timed per measurement (625 = one frame interval of the default)")
     b.set_defaults(func=cmd_bench)
     return p
 
