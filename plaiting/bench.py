@@ -23,6 +23,7 @@ from plaiting.run import execute
 from plaiting.scenario import load
 from plaiting.scene import build_scene
 
+BBTREE_MAX = 5000
 DEFAULT = os.path.join(os.path.dirname(os.path.dirname(__file__)), "scenarios", "default.toml")
 
 
@@ -81,7 +82,8 @@ def _bare(n: int, steps: int, broad_phase: str) -> float:
 def measure(n: int, steps: int) -> dict:
     """Segment-steps/s of bare stepping (both broad phases) and of the full loop at ``n``."""
     bare = _bare(n, steps, "spatial_hash")
-    bare_tree = _bare(n, steps, "bbtree")
+    # the BB tree is many times slower on packed piles: compared up to BBTREE_MAX segments
+    bare_tree = _bare(n, steps, "bbtree") if n <= BBTREE_MAX else None
     model2, scene2 = _packed_scene(n, steps)
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
@@ -97,7 +99,7 @@ def measure(n: int, steps: int) -> dict:
         "bare_segment_steps_per_s": n * steps / bare,
         "full_segment_steps_per_s": n * steps / full,
         "full_over_bare": bare / full,
-        "bare_bbtree_segment_steps_per_s": n * steps / bare_tree,
+        "bare_bbtree_segment_steps_per_s": n * steps / bare_tree if bare_tree else None,
         "bare_ms_per_step": 1e3 * bare / steps,
         "full_ms_per_step": 1e3 * full / steps,
     }
@@ -109,6 +111,10 @@ def run_bench(sizes: list[int], steps: int) -> dict:
             "iterations": load(DEFAULT).solver.iterations}
 
 
+def _fmt(v) -> str:
+    return "-" if v is None else f"{v:.3g}"
+
+
 def format_bench(res: dict) -> str:
     lines = [f"default dt = {res['dt_s']} s, {res['iterations']} iterations",
              f"{'segments':>9} {'dt_s':>9} {'bare seg-steps/s':>17} {'full seg-steps/s':>17} "
@@ -118,5 +124,5 @@ def format_bench(res: dict) -> str:
                      f"{r['bare_segment_steps_per_s']:>17.3g} "
                      f"{r['full_segment_steps_per_s']:>17.3g} {r['full_over_bare']:>9.3f} "
                      f"{r['full_ms_per_step']:>8.2f} "
-                     f"{r['bare_bbtree_segment_steps_per_s']:>19.3g}")
+                     f"{_fmt(r['bare_bbtree_segment_steps_per_s']):>19}")
     return "\n".join(lines)
