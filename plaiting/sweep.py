@@ -87,10 +87,7 @@ def analyse_run(path: Path, analyses: list[str]) -> dict:
         g = f["geometry"].attrs
         region_of = None
         if "width_m" in g:
-            geom = JBoxGeometry(float(g["width_m"]), float(g["inner_radius_m"]),
-                                float(g["inlet_height_m"]), float(g["outlet_height_m"]),
-                                float(g["depth_m"]), 0.5 * float(g["wall_thickness_m"]))
-            region_of = geom.region_of
+            region_of = JBoxGeometry.from_attrs(g).region_of
         out = {"mass_balance": mass_balance(f, region_of), "stability": stability(f),
                "run": run_info(f)}
         if proc:
