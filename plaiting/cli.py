@@ -110,9 +110,8 @@ def analyse_file(path: str, only: list[str] | None = None) -> dict:
     import h5py
 
     from plaiting.analysis.process import ANALYSERS
-    from plaiting.analysis.run_metrics import mass_balance, run_info, stability
+    from plaiting.analysis.run_metrics import all_metrics
     from plaiting.errors import nearest
-    from plaiting.geometry import JBoxGeometry
 
     known = ["mass_balance", "stability", "run", *ANALYSERS]
     for name in only or []:
@@ -130,21 +129,7 @@ def analyse_file(path: str, only: list[str] | None = None) -> dict:
         if "schema_version" not in f.attrs:
             raise InputError("not a jbox run file (no schema_version)", path,
                              "give a file written by 'jbox run'")
-        g = f["geometry"].attrs
-        region_of = None
-        if "width_m" in g:
-            geom = JBoxGeometry.from_attrs(g)
-            region_of = geom.region_of
-        out = {
-            "mass_balance": mass_balance(f, region_of),
-            "stability": stability(f),
-            "run": run_info(f),
-        }
-        from plaiting.analysis.process import process_metrics
-        if process_metrics is not None:
-            wanted = set(only) & set(ANALYSERS) if only else None
-            if wanted is None or wanted:
-                out.update(process_metrics(f, wanted))
+        out = all_metrics(f, set(only) & set(ANALYSERS) if only else None)
     if only:
         keep = set(only) | {"run"}
         out = {k: v for k, v in out.items() if k in keep}

@@ -78,21 +78,10 @@ def analyse_run(path: Path, analyses: list[str]) -> dict:
     """mass_balance, stability, run and the named process analysers of one run file."""
     import h5py
 
-    from plaiting.analysis.process import process_metrics
-    from plaiting.analysis.run_metrics import mass_balance, run_info, stability
-    from plaiting.geometry import JBoxGeometry
+    from plaiting.analysis.run_metrics import all_metrics
 
-    proc = [a for a in analyses if a not in ALWAYS]
     with h5py.File(path, "r") as f:
-        g = f["geometry"].attrs
-        region_of = None
-        if "width_m" in g:
-            region_of = JBoxGeometry.from_attrs(g).region_of
-        out = {"mass_balance": mass_balance(f, region_of), "stability": stability(f),
-               "run": run_info(f)}
-        if proc:
-            out.update(process_metrics(f, set(proc)))
-    return out
+        return all_metrics(f, {a for a in analyses if a not in ALWAYS})
 
 
 def stored_metrics(path: Path, analyses: list[str]) -> dict | None:

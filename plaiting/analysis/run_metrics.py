@@ -85,3 +85,18 @@ def run_info(f: h5py.File) -> dict:
         "segment_steps_per_s": seg_steps / wall if wall > 0 else None,
         "status": str(f.attrs.get("status", "")),
     }
+
+
+def all_metrics(f: h5py.File, process: set[str] | None = None) -> dict:
+    """mass_balance, stability and run of an open run file, plus the process analysers named
+    in ``process`` (None: all of them; an empty set: none)."""
+    from plaiting.analysis.process import process_metrics
+    from plaiting.geometry import JBoxGeometry
+
+    g = f["geometry"].attrs
+    region_of = JBoxGeometry.from_attrs(g).region_of if "width_m" in g else None
+    out = {"mass_balance": mass_balance(f, region_of), "stability": stability(f),
+           "run": run_info(f)}
+    if process is None or process:
+        out.update(process_metrics(f, process))
+    return out
