@@ -32,7 +32,7 @@ from dem.io.runfile import SERIES_NAMES, RunFileWriter, WallPolyline
 from dem.triggers import EveryInterval
 from plaiting import checkpoint
 from plaiting.geometry import WALL_PARTS
-from plaiting.model import G, Model
+from plaiting.model import Model
 from plaiting.scenario import to_toml
 from plaiting.scene import Scene, build_scene
 
@@ -314,4 +314,4 @@ def run_scenario(model: Model, out_path: str, **kw) -> RunResult:
     return execute(model, out_path, **kw)
 
 
-__all__ = ["RunResult", "run_scenario", "execute", "G"]
+__all__ = ["RunResult", "run_scenario", "execute", "resume"]
