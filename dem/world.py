@@ -136,6 +136,24 @@ class World:
         """Change gravity between steps (e.g. off for a pressure test on a settled pile)."""
         self.space.gravity = tuple(gravity_m_per_s2)
 
+    def set_solver(self, solver: SolverDef) -> None:
+        """Solver settings for the steps to come (a run started from a saved state with
+        another ladder rung). Setting the values a space already has changes nothing, so a
+        restored state goes on bit for bit. A spatial hash cannot be turned back into the
+        BB tree: a state built with a hash keeps it."""
+        s = self.space
+        s.iterations = solver.iterations
+        s.collision_slop = solver.collision_slop_m
+        s.collision_bias = solver.collision_bias
+        s.damping = solver.damping
+        old = self.solver
+        if solver.spatial_hash_cell_m > 0 and (
+                solver.spatial_hash_cell_m, solver.spatial_hash_count) != (
+                old.spatial_hash_cell_m, old.spatial_hash_count):
+            s.use_spatial_hash(solver.spatial_hash_cell_m, solver.spatial_hash_count)
+        self.solver = solver
+        self.substep_dt = solver.dt_s / solver.substeps
+
     def set_wall_pair_friction(self, mu: float, collision_type: int) -> None:
         """Force the friction of chain-wall contacts to ``mu`` (only needed when the product
         rule cannot express it, i.e. a frictionless chain against a rough wall)."""

@@ -1,5 +1,5 @@
-"""The ``jbox`` command line: run, resume, analyse, export, keys, record, view, validate,
-sweep, report, bench.
+"""The ``jbox`` command line: run, resume, state, analyse, export, keys, record, view,
+validate, sweep, report, bench.
 
 Exit codes: 0 ok, 2 bad input (one line ``error: <what> (<where>): <how to fix>``, no
 traceback, no output touched), 1 failure (a stability guard, an internal error; ``--debug``
@@ -100,7 +100,12 @@ def _load_model(args):
         used = [k for k in type(scn).model_fields if getattr(scn, k) is not None]
         raise InputError(f"section [{unused[0]}] is not used by a J-box run", args.scenario,
                          f"remove it (a run uses {', '.join(used)})")
-    return compile_model(scn)
+    model = compile_model(scn)
+    from plaiting.provenance import versions
+    from plaiting.state import check_start
+
+    check_start(model, versions())  # a bad start state never touches the output
+    return model
 
 
 def cmd_run(args) -> int:
@@ -323,6 +328,28 @@ def cmd_view(args) -> int:
     return 0
 
 
+def cmd_state(args) -> int:
+    from plaiting import state
+    from plaiting.provenance import versions
+
+    src = args.run
+    if not os.path.exists(src) and not os.path.exists(src + ".partial") and \
+            not os.path.exists(src + ".ckpt"):
+        raise InputError("run not found", src, "give a run file or its .ckpt")
+    if not args.output.endswith(state.SUFFIX):
+        raise InputError(f"a state file's name ends in {state.SUFFIX}", f"-o {args.output}",
+                         f"name it like {os.path.splitext(args.output)[0]}{state.SUFFIX}")
+    check_new_output(args.output, [src, src + ".ckpt"], force=args.force)
+    with claim(args.output):
+        head = state.export(src, args.output, args.at, versions(), " ".join(
+            ["jbox", *sys.argv[1:]]))
+    if not args.quiet:
+        size = os.path.getsize(args.output) / 1e6
+        print(f"state at t = {head['time_s']:g} s ({head['segments']} segments, "
+              f"{size:.1f} MB) -> {args.output}")
+    return 0
+
+
 def cmd_export(args) -> int:
     from plaiting.export.vtkhdf import export_vtkhdf
 
@@ -454,6 +481,22 @@ def build_parser() -> argparse.ArgumentParser:
                         "sweeps then reuse them)")
     a.add_argument("--no-write", action="store_true", help=argparse.SUPPRESS)  # the default
     a.set_defaults(func=cmd_analyse)
+
+    st = sub.add_parser("state", help="write a run's packed state to start other runs from",
+                        description=(
+                            "Write the full state of a run at one of its checkpoints (every "
+                            "body, joint, rest angle and set, the arm's phase, the puller's "
+                            "grip, the controllers, the random streams) to a small "
+                            ".jbxstate file; a scenario starts from it with run.start_state "
+                            "(docs/states.md). RUN is a run file whose run kept its states "
+                            "(run.keep_states = true) or still has its checkpoint "
+                            "(interrupted or killed), or a RUN.h5.ckpt file itself."))
+    st.add_argument("run", help="run file (RUN.h5) or checkpoint (RUN.h5.ckpt)")
+    st.add_argument("-o", "--output", required=True, help="state file to write (.jbxstate)")
+    st.add_argument("--at", type=float, metavar="T", help="the state at t = T s (default: "
+                    "the latest the run has)")
+    st.add_argument("--force", action="store_true", help="overwrite an existing output")
+    st.set_defaults(func=cmd_state)
 
     e = sub.add_parser("export", help="write a run file as VTKHDF for ParaView",
                        description=EXPORT_DESCRIPTION)

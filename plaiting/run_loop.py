@@ -33,7 +33,7 @@ from dem.io.lock import writer_lock
 from dem.io.runfile import RunFileWriter, WallPolyline
 from dem.io.space import DiskFullError, ensure_free, is_disk_full
 from dem.triggers import AfterPeriod, EveryInterval, EverySteps
-from plaiting import checkpoint
+from plaiting import checkpoint, state
 from plaiting.geometry import WALL_PARTS
 from plaiting.model import Model
 from plaiting.provenance import versions
@@ -132,6 +132,15 @@ def execute(
 def _execute(model, out_path, *, progress, recorder, scene, guard_limits, status_every_s
              ) -> RunResult:
     scn = model.scenario
+    start_step, run_attrs = 0, {}
+    if scene is None and scn.run.start_state:
+        # a packed start: the state's scene with this model's definitions (plaiting.state)
+        path = state.resolve(scn.run.start_state)
+        scene, start_step, head = state.load_scene(path, model, versions())
+        model = scene.model  # its run length counted from the state's time
+        run_attrs = {"start_state": scn.run.start_state, "start_time_s": head["time_s"],
+                     "start_step": start_step, "start_state_sha256": state.file_sha256(path),
+                     "start_state_seed": head["seed"]}
     scene = scene if scene is not None else build_scene(model)
     chain = model.chain
     walls = [WallPolyline(p, i, scene.walls_face[p]) for i, p in enumerate(WALL_PARTS)
@@ -159,11 +168,12 @@ def _execute(model, out_path, *, progress, recorder, scene, guard_limits, status
         with_contacts=scn.outputs.contacts,
         series_names=SERIES_NAMES,
         # resumed equals unbroken only at the same interval (see plaiting.checkpoint)
-        run_attrs={"checkpoint_interval_s": float(scn.run.checkpoint_interval_s)},
+        run_attrs={"checkpoint_interval_s": float(scn.run.checkpoint_interval_s),
+                   **run_attrs},
     )
     guards = GuardState(replace(guard_limits or GuardLimits(), remedies=REMEDIES))
-    return _loop(scene, writer, guards, 0, 0.0, progress=progress, recorder=recorder,
-                 status_every_s=status_every_s)
+    return _loop(scene, writer, guards, start_step, 0.0, progress=progress,
+                 recorder=recorder, status_every_s=status_every_s)
 
 
 def resume(out_path: str, *, progress: bool = False, status_every_s: float = 30.0
@@ -302,6 +312,29 @@ def _checkpoints(lp: _LoopState, step: int) -> None:
     ck = checkpoint.save(lp.writer.path, checkpoint.Checkpoint(
         lp.scene, step, lp.guards, wall, lp.writer.counts()), lp.writer.f.attrs)
     lp.scene, lp.guards = ck.scene, ck.guards
+    if lp.scene.model.scenario.run.keep_states:
+        _keep_state(lp.writer, step * lp.dt)
+
+
+def states_dir(run_path: str) -> str:
+    """Where a run with ``run.keep_states`` keeps its states: ``RUN.h5.states/``."""
+    return run_path + ".states"
+
+
+def _keep_state(writer: RunFileWriter, t_s: float) -> None:
+    """The checkpoint just written (at ``t_s``), kept as a packed state: the very bytes the
+    run goes on from, so a run started from it continues as this one does."""
+    _, blob = checkpoint.read_header(writer.path)
+    folder = states_dir(writer.path)
+    os.makedirs(folder, exist_ok=True)
+    attrs = writer.f.attrs
+    text = attrs["scenario_toml"]
+    text = text.decode() if isinstance(text, bytes) else str(text)
+    vers = json.loads(attrs.get("versions", "{}"))
+    ensure_free(folder, len(blob), "a kept state")
+    state.write(os.path.join(folder, f"t{t_s:010.3f}{state.SUFFIX}"), blob, text,
+                made_by=f"{vers.get('command', 'jbox run')} (kept at t = {t_s:g} s)",
+                versions=vers)
 
 
 def _segment_energy_J(model: Model) -> float:
@@ -522,7 +555,9 @@ def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None
     if scn.tow is None or scn.emitter is None:
         raise InputError("a run needs [tow] and [emitter] sections", str(scenario),
                          "add them, or use 'jbox validate' for validation scenes")
-    return compile_model(scn)
+    model = compile_model(scn)
+    state.check_start(model, versions())
+    return model
 
 
 def run_file(scenario: str | os.PathLike, out: str | os.PathLike, set=None, *,  # noqa: A002

@@ -230,6 +230,13 @@ class RunDef(_Section):
     checkpoint_interval_s: float = Field(10.0, ge=0, description="time between checkpoints "
                                          "that 'jbox resume' continues from (at least one "
                                          "step; 0 = none); part of the trajectory")
+    start_state: str | None = Field(None, max_length=4096, description="start from a packed "
+                                    "state instead of an empty box: a shipped state's name "
+                                    "(plant_regime_steady) or a .jbxstate path, relative to "
+                                    "the scenario file (docs/states.md); sim_time_s and "
+                                    "feed_time_s then count from the state's time")
+    keep_states: bool = Field(False, description="keep every checkpoint as a packed state "
+                              "in RUN.h5.states/ (for 'jbox state' and run.start_state)")
 
 
 class OutputsDef(_Section):
@@ -516,12 +523,22 @@ def read_toml(p: Path, what: str) -> tuple[dict, str]:
                          "nest arrays at most a few levels") from None
 
 
+def state_is_path(value: str) -> bool:
+    """Whether ``run.start_state`` names a file (else a shipped state's name)."""
+    return "/" in value or "\\" in value or value.endswith(".jbxstate")
+
+
 def _read_raw(p: Path, depth: int = 0) -> dict:
     """A scenario file's tables; ``base = "other.toml"`` (relative to the file) merges the
     file over another scenario, section by section, so a variant says only what differs."""
     where = str(p)
     raw, _ = read_toml(p, "scenario")
     base = raw.pop("base", None)
+    run = raw.get("run")
+    if isinstance(run, dict) and isinstance(run.get("start_state"), str):
+        # a state file is named relative to the scenario that names it, as a base is
+        if state_is_path(run["start_state"]) and "\0" not in run["start_state"]:
+            run["start_state"] = str(p.parent / run["start_state"])
     if base is None:
         return raw
     if not isinstance(base, str):

@@ -1,0 +1,380 @@
+"""Packed states: the full state of a run at a checkpoint, to start other runs from.
+
+A box in the plant's regime takes an hour of one core to fill from empty; every run and seed
+that starts from empty pays that hour again. A packed state is the whole scene of a run at
+one of its checkpoints (every body and joint with its velocity and rest angle, the plastic
+set, the arm's phase through the time, the puller's grip and rope, the level and tilt
+controllers' integrals and next readings, the random streams), written once and started
+from as often as wanted (``[run] start_state``).
+
+Exactness. A run goes on from the restored copy of its own checkpoints (see
+:mod:`plaiting.checkpoint`), and a state holds the very bytes it was restored from, so a
+run started from a state with the same scenario and seed continues bit for bit as the run
+that wrote it did. With another seed it forks: the new seed reseeds the feed's jitter stream
+(the only random input after the start: 2 % of U of lateral flutter at the nozzle) and the
+tilt sensor's noise stream, from the state's time on; everything else is the state's, and
+the forks part as the packed tow amplifies that difference.
+
+What comes from the state, and what from the new scenario. The state gives the bodies,
+joints, set, grip, controller integrals and the time t0 (the new run's steps continue from
+t0 / dt, so arm phase and laid times stay on one clock). The scenario gives every definition:
+solver (iterations, substeps, slop; the same dt or one that divides t0), nip speed and its
+limits, controller gains and targets, the run length (``run.sim_time_s`` is simulated
+*after* t0), frames and checkpoints. A state is refused (one line, exit 2) when the new
+scenario's box or tow differs from the state's (``[jbox]``, ``[tow]``), when the parts
+differ (emitter, puller), or when this installation's pymunk is another version (the space
+pickles by version).
+
+File layout (``.jbxstate``): a first line ``JBOXSTATE 1``, a line of JSON (the header:
+time, step, dt, seed, segments, the ``[jbox]`` and ``[tow]`` tables it was made with, the
+source run's scenario text and digest, versions, the command that made it, and the length
+and SHA-256 of the payload), then the payload: the checkpoint's pickle, lzma-compressed.
+Nothing is unpickled before the header and the payload's hash have checked out.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import lzma
+import os
+import pickle
+import tomllib
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from plaiting import checkpoint
+from plaiting.errors import InputError
+from plaiting.scenario import state_is_path, to_toml
+
+MAGIC = b"JBOXSTATE 1\n"
+SUFFIX = ".jbxstate"
+MAX_HEADER = 1 << 20
+SHIPPED = "plaiting.states"  # package holding the shipped states, by name
+FORK_STREAM = 7  # salt of a fork's reseeded streams (distinct from the run's own 1 and 2)
+
+
+# -- where a state lives ----------------------------------------------------------------------
+def shipped_names() -> list[str]:
+    """Names of the states shipped with the package (``run.start_state = "<name>"``)."""
+    return sorted(p.name[: -len(SUFFIX)] for p in resources.files(SHIPPED).iterdir()
+                  if p.name.endswith(SUFFIX))
+
+
+def resolve(value: str, base_dir: Path | None = None) -> str:
+    """The file of ``run.start_state``: a shipped state's name, or a path (relative to
+    ``base_dir``, else the working folder). InputError when it names nothing."""
+    if "\0" in value:
+        raise InputError("a NUL byte in the start state's name", "run.start_state",
+                         "give a shipped state's name or a .jbxstate path")
+    if not state_is_path(value):
+        p = resources.files(SHIPPED) / (value + SUFFIX)
+        if not p.is_file():
+            raise InputError(f"no shipped state named {value!r}", "run.start_state",
+                             f"use one of {shipped_names()} or a path to a {SUFFIX} file")
+        return str(p)
+    p = Path(value)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    if not p.is_file():
+        raise InputError("start state file not found", f"run.start_state = {str(p)!r}",
+                         "check the path, or make one with 'jbox state RUN.h5 -o FILE'")
+    return str(p.resolve())
+
+
+# -- writing --------------------------------------------------------------------------------
+def _scenario_tables(toml_text: str) -> dict:
+    return tomllib.loads(toml_text)
+
+
+def write(out_path: str, ckpt_blob: bytes, scenario_toml: str, *, made_by: str = "",
+          versions: dict | None = None) -> dict:
+    """Write a state file from a checkpoint's verified pickle bytes and the scenario text
+    of the run that wrote it (atomically: a temporary name, then rename). Returns the
+    header."""
+    ck = pickle.loads(ckpt_blob)  # our own checkpoint: already checked by its reader
+    scene = ck.scene
+    model = scene.model
+    tables = _scenario_tables(scenario_toml)
+    payload = lzma.compress(ckpt_blob, preset=6)
+    head = {
+        "format": 1,
+        "time_s": ck.step * model.solver.dt_s,
+        "step": ck.step,
+        "dt_s": model.solver.dt_s,
+        "seed": int(model.scenario.run.seed),
+        "segments": int(scene.world.n_segments()),
+        "jbox": tables.get("jbox", {}),
+        "tow": tables.get("tow", {}),
+        "parts": _parts(scene),
+        "scenario_toml": scenario_toml,
+        "scenario_sha256": hashlib.sha256(scenario_toml.encode()).hexdigest(),
+        "versions": {k: str((versions or {}).get(k, "")) for k in checkpoint.VERSION_KEYS},
+        "made_by": made_by,
+        "nbytes": len(payload),
+        "sha256": hashlib.sha256(payload).hexdigest(),
+    }
+    data = MAGIC + json.dumps(head, sort_keys=True).encode() + b"\n" + payload
+    tmp = out_path + ".tmp"
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, out_path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
+    return head
+
+
+def _parts(scene) -> dict:
+    return {"emitter": scene.feeder is not None, "puller": scene.puller is not None,
+            "plastic": scene.hinges is not None}
+
+
+# -- reading --------------------------------------------------------------------------------
+def read_header(path: str) -> tuple[dict, bytes]:
+    """The header and the verified (still compressed) payload; InputError if unusable."""
+    where = f"run.start_state = {path!r}"
+    try:
+        with open(path, "rb") as fh:
+            magic = fh.read(len(MAGIC))
+            line = fh.readline(MAX_HEADER)
+            payload = fh.read()
+    except OSError as exc:
+        raise InputError(f"cannot read the start state ({exc.__class__.__name__})", where,
+                         "check the file") from None
+    if magic != MAGIC:
+        raise InputError("not a jbox state file of this version", where,
+                         f"give a {SUFFIX} file written by 'jbox state'")
+    try:
+        head = json.loads(line)
+        ok = isinstance(head, dict) and head.get("format") == 1
+    except ValueError:
+        ok = False
+    if not ok:
+        raise InputError("the start state's header is damaged", where, "write the state again")
+    if len(payload) != head.get("nbytes") or \
+            hashlib.sha256(payload).hexdigest() != head.get("sha256"):
+        raise InputError("the start state is truncated or damaged (length or checksum "
+                         "differs)", where, "write the state again")
+    return head, payload
+
+
+def file_sha256(path: str) -> str:
+    """SHA-256 of a state file (recorded in the run files started from it)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _first_difference(have: dict, want: dict) -> str | None:
+    for k in sorted(set(have) | set(want)):
+        if have.get(k) != want.get(k):
+            return k
+    return None
+
+
+def check_compatible(head: dict, model, path: str, current_versions: dict) -> None:
+    """Refuse (InputError) a state that was made for another box or tow, other parts, or
+    another pymunk; a dt that does not land on the state's time."""
+    where = f"run.start_state = {path!r}"
+    tables = _scenario_tables(_model_toml(model))
+    for section in ("jbox", "tow"):
+        key = _first_difference(head.get(section, {}), tables.get(section, {}))
+        if key is not None:
+            was, now = head.get(section, {}).get(key), tables.get(section, {}).get(key)
+            raise InputError(f"the start state was made for another {section} ({section}."
+                             f"{key} = {was!r} in the state, {now!r} here)", where,
+                             f"use a state made with this [{section}], or run from empty "
+                             "(remove run.start_state)")
+    want_parts = {"emitter": model.arm is not None and model.chain is not None,
+                  "puller": model.puller is not None and model.chain is not None,
+                  "plastic": model.plastic is not None}
+    key = _first_difference(head.get("parts", {}), want_parts)
+    if key is not None:
+        raise InputError(f"the start state has {'a' if head['parts'].get(key) else 'no'} "
+                         f"{key}, this scenario {'has' if want_parts[key] else 'has none'}",
+                         where, "enable the same parts as the run that wrote the state")
+    have_v = head.get("versions", {}).get("pymunk", "")
+    now_v = str(current_versions.get("pymunk", ""))
+    if have_v != now_v:
+        raise InputError(f"the start state was written with pymunk {have_v}, this is "
+                         f"pymunk {now_v}", where, f"install pymunk {have_v}, or make the "
+                         "state again with this installation")
+    start_step(head, model.solver.dt_s, path)
+
+
+def start_step(head: dict, dt_s: float, path: str = "") -> int:
+    """The step the new run starts after: t0 / dt, which must be a whole number of steps."""
+    t0 = float(head["time_s"])
+    k = round(t0 / dt_s)
+    if abs(k * dt_s - t0) > 1e-9 * max(1.0, t0):
+        raise InputError(f"solver.dt_s = {dt_s!r} does not divide the start state's time "
+                         f"{t0:g} s", f"run.start_state = {path!r}",
+                         f"use dt_s = {head['dt_s']!r} (the state's) or one that divides "
+                         f"{t0:g} s")
+    return k
+
+
+def _model_toml(model) -> str:
+    return to_toml(model.scenario)
+
+
+# -- starting a run from a state --------------------------------------------------------------
+def load_scene(path: str, model, current_versions: dict):
+    """The scene a run of ``model`` starts from, and the step it starts after.
+
+    Returns ``(scene, start_step, head)``; the model's run length and feed time are
+    counted from the state's time (``model.n_steps`` and ``feed_steps`` shifted)."""
+    head, payload = read_header(path)
+    check_compatible(head, model, path, current_versions)
+    try:
+        ck = pickle.loads(lzma.decompress(payload))
+    except Exception as exc:  # a hash-valid payload that fails: another build's classes
+        raise InputError(f"the start state cannot be loaded ({exc.__class__.__name__})",
+                         f"run.start_state = {path!r}", "make the state again with this "
+                         "installation") from None
+    k0 = start_step(head, model.solver.dt_s, path)
+    old = ck.scene.model
+    t0 = k0 * model.solver.dt_s
+    arm = model.arm
+    if arm is not None and old.arm is not None:
+        # the arm goes on from where it is: the phase that puts this path's sweep at the
+        # state's sweep position at t0 (a variant may change the period)
+        if arm.period_s == old.arm.period_s:
+            arm = replace(arm, phase=old.arm.phase)  # exactly: a same-seed run goes on
+        else:
+            u0 = t0 / old.arm.period_s + old.arm.phase
+            arm = replace(arm, phase=(u0 - t0 / arm.period_s) % 1.0)
+    # the tow laid so far keeps its crimp (its phase came from the state's seed)
+    model = replace(model, arm=arm, crimp=old.crimp, n_steps=k0 + model.n_steps,
+                    feed_steps=k0 + model.feed_steps)
+    scene = _apply(ck.scene, model, k0, same_seed=int(head["seed"]) == model.scenario.run.seed)
+    return scene, k0, head
+
+
+def _apply(scene, model, k0: int, same_seed: bool):
+    """Give the state's scene the new model's definitions, keeping its state."""
+    from plaiting.controller import make_controller
+    from plaiting.level import make_level_controller
+
+    t0 = k0 * model.solver.dt_s
+    seed = model.scenario.run.seed
+    scene.model = model
+    scene.world.set_solver(model.solver)
+    f = scene.feeder
+    if f is not None:
+        f.path, f.speed, f.jitter = model.arm, model.feed_speed_m_per_s, model.jitter_m_per_s
+        if not same_seed:
+            f.rng = np.random.default_rng([seed, 1, FORK_STREAM, k0])
+    p = scene.puller
+    level = tilt = None
+    if p is not None:
+        pm = model.puller
+        p.max_force, p.min_segments, p.land_speed = (pm.max_force_N, pm.min_segments,
+                                                     pm.land_speed_m_per_s)
+        p.start_height = pm.start_height_m
+        lc = model.scenario.level_control
+        if lc is not None and lc.enabled:
+            level = make_level_controller(lc, model.feed_speed_m_per_s, model.geometry.width_m)
+            old = scene.level
+            if old is not None:  # the controller's state: its integral, fill, next reading
+                level.law.integral, level.law.ratio = old.law.integral, old.law.ratio
+                level.fill_end_s, level.speed_m_per_s = old.fill_end_s, old.speed_m_per_s
+                level.next_sample_s = old.next_sample_s
+            else:
+                level.next_sample_s = t0
+        c = model.scenario.controller
+        if c is not None and c.enabled:
+            tilt = make_controller(c, pm.speed_m_per_s, seed)
+            old = scene.controller
+            if old is not None:
+                tilt.law.integral, tilt.law.ratio = old.law.integral, old.law.ratio
+                tilt.next_sample_s = old.next_sample_s
+                tilt.rng = old.rng if same_seed else np.random.default_rng(
+                    [seed, 2, FORK_STREAM, k0])
+            else:
+                tilt.next_sample_s = t0
+        # the nip as the loop would set it at its next reading: base x the tilt trim
+        base = level.speed_m_per_s if level is not None else pm.speed_m_per_s
+        p.speed = base * (tilt.law.ratio if tilt is not None else 1.0)
+    scene.level, scene.controller = level, tilt
+    return scene
+
+
+
+
+def check_start(model, current_versions: dict) -> str | None:
+    """Before a run touches its output: the start state of ``model`` exists, is whole and
+    fits this box, tow and installation (InputError otherwise); returns its path."""
+    value = model.scenario.run.start_state
+    if not value:
+        return None
+    path = resolve(value)
+    head, _ = read_header(path)
+    check_compatible(head, model, path, current_versions)
+    return path
+
+
+def kept_states(run_path: str) -> dict[float, str]:
+    """The states a run kept (``run.keep_states``), by time (s)."""
+    folder = run_path + ".states"
+    out = {}
+    with contextlib.suppress(FileNotFoundError):
+        for name in os.listdir(folder):
+            if name.startswith("t") and name.endswith(SUFFIX):
+                with contextlib.suppress(ValueError):
+                    out[float(name[1: -len(SUFFIX)])] = os.path.join(folder, name)
+    return dict(sorted(out.items()))
+
+
+def export(src: str, out_path: str, at_s: float | None, current_versions: dict,
+           made_by: str) -> dict:
+    """``jbox state``: write the state of run ``src`` at ``at_s`` (s; default: the latest
+    there is) to ``out_path``. ``src`` is a run file (its kept states, or the checkpoint of
+    an interrupted or killed run) or a checkpoint file itself. Returns the header."""
+    ck_file = src if src.endswith(".ckpt") else checkpoint.ckpt_path(src)
+    have: dict[float, tuple[str, str]] = {
+        t: ("state", p) for t, p in kept_states(src).items()}
+    ck_head = None
+    if os.path.exists(ck_file):
+        ck_head, blob = checkpoint.read_header(ck_file[: -len(".ckpt")])
+        ck = checkpoint.load(ck_file[: -len(".ckpt")])
+        t_ck = ck.step * ck.scene.model.solver.dt_s
+        have[t_ck] = ("ckpt", ck_file)
+    if not have:
+        raise InputError("no state to write: the run kept none and has no checkpoint", src,
+                         "run it with run.keep_states = true (or interrupt it after its first "
+                         "checkpoint)")
+    times = sorted(have)
+    if at_s is None:
+        t = times[-1]
+    else:
+        near = [t for t in times if abs(t - at_s) < 1e-6]
+        if not near:
+            shown = ", ".join(f"{t:g}" for t in times[-12:])
+            raise InputError(f"no state at t = {at_s:g} s", f"--at {at_s:g}",
+                             f"the run has states at t = {shown} s")
+        t = near[0]
+    kind, path = have[t]
+    if kind == "state":
+        head, _ = read_header(path)
+        tmp = out_path + ".tmp"
+        with open(path, "rb") as fi, open(tmp, "wb") as fo:
+            fo.write(fi.read())
+            fo.flush()
+            os.fsync(fo.fileno())
+        os.replace(tmp, out_path)
+        return head
+    text = to_toml(ck.scene.model.scenario)
+    return write(out_path, blob, text, made_by=made_by,
+                 versions=ck_head["identity"].get("versions", current_versions))

@@ -1,0 +1,159 @@
+"""Packed states (plaiting.state): a run kept its checkpoints as states; a run started from
+one continues bit for bit with the same seed, forks with another, and a state made for
+another box or tow is refused with one line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+
+import h5py
+import numpy as np
+import pytest
+import tomli_w
+from conftest import SMALL, write_scenario
+
+from dem.io.runfile import read_frame
+from plaiting import state
+from plaiting.errors import InputError
+from plaiting.run_loop import execute, load_model
+
+# the small box, threaded and level-controlled, so the grip, the rope and the controller's
+# integral are part of the state; a checkpoint (and a kept state) every 0.5 s
+LEVEL = SMALL.replace("start_outlet_height_m = 0.0", 'start = "threaded"') + """
+[level_control]
+target_height_m = 0.02
+fill_ratio = 0.5
+sample_period_s = 0.25
+"""
+
+
+def _with_run(text: str, **run) -> str:
+    raw = tomllib.loads(text)
+    raw["run"].update(run)
+    return tomli_w.dumps(raw)
+
+
+@pytest.fixture(scope="module")
+def original(tmp_path_factory):
+    """2 s of the small box, states kept at 0.5, 1.0, 1.5 s."""
+    d = tmp_path_factory.mktemp("orig")
+    scn = write_scenario(d, _with_run(LEVEL, checkpoint_interval_s=0.5, keep_states=True))
+    out = str(d / "a.h5")
+    execute(load_model(scn), out)
+    return d, scn, out
+
+
+def _frames(path):
+    """{time: (seg_id, position, angle, velocity)} of every frame of a run file."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        for i in range(len(f["frames/time_s"])):
+            fr = read_frame(f, i)
+            out[round(fr["time_s"], 6)] = tuple(
+                fr[k] for k in ("seg_id", "position_m", "angle_rad", "velocity_m_per_s"))
+    return out
+
+
+def test_a_run_keeps_its_checkpoints_as_states(original):
+    _, _, out = original
+    kept = state.kept_states(out)
+    assert list(kept) == pytest.approx([0.5, 1.0, 1.5])
+    head, _ = state.read_header(kept[1.0])
+    assert head["time_s"] == pytest.approx(1.0) and head["segments"] > 0
+    assert head["jbox"]["width_m"] == 0.15 and head["tow"]["friction"] == 0.5
+
+
+def test_a_run_from_a_state_continues_bit_for_bit(original, tmp_path):
+    d, _, out = original
+    src = state.kept_states(out)[1.0]
+    scn = write_scenario(tmp_path, _with_run(LEVEL, checkpoint_interval_s=0.5,
+                                             start_state=src, sim_time_s=1.0))
+    fork = str(tmp_path / "b.h5")
+    res = execute(load_model(scn), fork)
+    assert res.status == "complete" and res.sim_time_s == pytest.approx(2.0)
+    a, b = _frames(out), _frames(fork)
+    assert sorted(b) == pytest.approx([1.25, 1.5, 1.75, 2.0], abs=1e-3)
+    for t in b:
+        for x, y in zip(a[t], b[t], strict=True):
+            assert np.array_equal(x, y), f"frame at {t} s differs"
+    with h5py.File(out) as fa, h5py.File(fork) as fb:
+        for k in ("pull_force_N", "pulled_m", "n_segments"):
+            na = fa["series"][k][:]
+            nb = fb["series"][k][:]
+            assert np.array_equal(na[-len(nb):], nb), k
+        assert np.array_equal(fa["level_control/nip_speed_m_per_s"][-4:],
+                              fb["level_control/nip_speed_m_per_s"][-4:])
+        assert fb.attrs["start_time_s"] == pytest.approx(1.0)
+        assert fb.attrs["start_state_sha256"] == state.file_sha256(src)
+
+
+def test_another_seed_forks(original, tmp_path):
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    scn = write_scenario(tmp_path, _with_run(LEVEL, checkpoint_interval_s=0.5, seed=2,
+                                             start_state=src, sim_time_s=1.0))
+    fork = str(tmp_path / "c.h5")
+    execute(load_model(scn), fork)
+    a, c = _frames(out), _frames(fork)
+    # the first frame after the state is the state's tow moved on: the same segments
+    assert np.array_equal(a[1.2496][0], c[1.2496][0])
+    assert not np.array_equal(a[2.0][1], c[2.0][1])
+    # the seed perturbs only the feed's jitter: laid history is the state's
+    with h5py.File(out) as fa, h5py.File(fork) as fc:
+        la, lc = fa["tow/laid_time_s"][:], fc["tow/laid_time_s"][:]
+        n = int(np.sum(la <= 1.0))
+        assert np.array_equal(la[:n], lc[:n])
+
+
+def test_a_state_of_another_box_or_tow_is_refused(original, tmp_path):
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    wide = LEVEL.replace("width_m = 0.15", "width_m = 0.2")
+    scn = write_scenario(tmp_path, _with_run(wide, start_state=src))
+    with pytest.raises(InputError, match=r"another jbox \(jbox.width_m = 0.15 in the state"):
+        load_model(scn)
+    soft = LEVEL.replace("friction = 0.5", "friction = 0.4")
+    scn = write_scenario(tmp_path, _with_run(soft, start_state=src), "t.toml")
+    with pytest.raises(InputError, match="another tow"):
+        load_model(scn)
+
+
+def test_cli_refuses_a_foreign_state_with_one_line_and_touches_no_output(original, tmp_path):
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    wide = LEVEL.replace("width_m = 0.15", "width_m = 0.2")
+    scn = write_scenario(tmp_path, _with_run(wide, start_state=src))
+    run_out = tmp_path / "x.h5"
+    r = subprocess.run([sys.executable, "-m", "plaiting.cli", "run", str(scn), "-o",
+                        str(run_out)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: the start state")
+    assert not list(tmp_path.glob("x.h5*"))
+
+
+def test_damaged_or_missing_state_is_one_line(original, tmp_path):
+    _, _, out = original
+    bad = tmp_path / "bad.jbxstate"
+    data = open(state.kept_states(out)[1.0], "rb").read()
+    bad.write_bytes(data[:-100])
+    scn = write_scenario(tmp_path, _with_run(LEVEL, start_state=str(bad)))
+    with pytest.raises(InputError, match="truncated or damaged"):
+        load_model(scn)
+    scn = write_scenario(tmp_path, _with_run(LEVEL, start_state="no_such_state"), "u.toml")
+    with pytest.raises(InputError, match="no shipped state named"):
+        load_model(scn)
+
+
+def test_jbox_state_writes_the_state_at_a_kept_time(original, tmp_path):
+    _, _, out = original
+    dst = tmp_path / "s.jbxstate"
+    r = subprocess.run([sys.executable, "-m", "plaiting.cli", "state", out, "--at", "1.5",
+                        "-o", str(dst)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    head, _ = state.read_header(str(dst))
+    assert head["time_s"] == pytest.approx(1.5)
+    r = subprocess.run([sys.executable, "-m", "plaiting.cli", "state", out, "--at", "0.7",
+                        "-o", str(tmp_path / "t.jbxstate")], capture_output=True, text=True)
+    assert r.returncode == 2 and "the run has states at t = 0.5, 1, 1.5 s" in r.stderr
