@@ -3,7 +3,7 @@
 The Python API (see :mod:`plaiting.api`)::
 
     import plaiting
-    res = plaiting.run("scenarios/default.toml", out="d.h5", set={"jbox.width_m": 0.2})
+    res = plaiting.run("scenarios/scaled_box.toml", out="d.h5", set={"jbox.width_m": 0.2})
     m = plaiting.analyse("d.h5")
     data = plaiting.load_run("d.h5")
     plaiting.sweep("scenarios/sweeps/variants.toml", out="sweep_dir")

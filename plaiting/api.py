@@ -4,7 +4,7 @@
 
     import plaiting
 
-    res = plaiting.run("scenarios/default.toml", out="d.h5", set={"jbox.width_m": 0.2})
+    res = plaiting.run("scenarios/scaled_box.toml", out="d.h5", set={"jbox.width_m": 0.2})
     m = plaiting.analyse("d.h5")           # the keys of 'jbox analyse --json'
     m.bed_tilt["deg_mean"], m["mass_balance"]["lost_m"]
     data = plaiting.load_run("d.h5")       # numpy arrays

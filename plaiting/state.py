@@ -176,11 +176,27 @@ def file_sha256(path: str) -> str:
     return h.hexdigest()
 
 
-def _first_difference(have: dict, want: dict) -> str | None:
+def _first_difference(have: dict, want: dict, defaults: dict | None = None) -> str | None:
+    """The first key whose value differs; a key the state predates counts as equal when
+    this scenario leaves it at its default (a new key's default keeps the old behaviour)."""
+    defaults = defaults or {}
     for k in sorted(set(have) | set(want)):
+        if k not in have and k in defaults and want.get(k) == defaults[k]:
+            continue
         if have.get(k) != want.get(k):
             return k
     return None
+
+
+def _defaults(section: str) -> dict:
+    """Schema defaults of a scenario section, as the stored TOML writes them."""
+    from plaiting.scenario import SECTIONS
+
+    model = SECTIONS.get(section)
+    if model is None:
+        return {}
+    return {k: f.default for k, f in model.model_fields.items()
+            if f.default is not None and not callable(f.default)}
 
 
 def check_compatible(head: dict, model, path: str, current_versions: dict) -> None:
@@ -189,7 +205,8 @@ def check_compatible(head: dict, model, path: str, current_versions: dict) -> No
     where = f"run.start_state = {path!r}"
     tables = _scenario_tables(_model_toml(model))
     for section in ("jbox", "tow"):
-        key = _first_difference(head.get(section, {}), tables.get(section, {}))
+        key = _first_difference(head.get(section, {}), tables.get(section, {}),
+                                _defaults(section))
         if key is not None:
             was, now = head.get(section, {}).get(key), tables.get(section, {}).get(key)
             raise InputError(f"the start state was made for another {section} ({section}."

@@ -92,7 +92,7 @@ def test_bad_input_is_an_input_error(tmp_path):
     from plaiting.errors import InputError
 
     with pytest.raises(InputError, match="unknown key 'tow.lenght'"):
-        plaiting.run(ROOT / "scenarios/default.toml", out=tmp_path / "x.h5",
+        plaiting.run(ROOT / "scenarios/scaled_box.toml", out=tmp_path / "x.h5",
                      set={"tow.lenght": 1})
     assert not (tmp_path / "x.h5").exists()
 

@@ -20,7 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 @pytest.mark.physics
 def test_default_scenario_fills_flows_and_is_pulled_off(tmp_path):
     out = tmp_path / "default.h5"
-    assert main(["run", os.path.join(ROOT, "scenarios", "default.toml"), "-o", str(out),
+    assert main(["run", os.path.join(ROOT, "scenarios", "scaled_box.toml"), "-o", str(out),
                  "--quiet"]) == 0
     res = analyse_file(str(out))
     mb = res["mass_balance"]

@@ -20,7 +20,7 @@ from plaiting.run_loop import execute
 from plaiting.scenario import load
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULT = os.path.join(ROOT, "scenarios", "default.toml")
+DEFAULT = os.path.join(ROOT, "scenarios", "scaled_box.toml")
 
 # (name, overrides, refused up front?, remedy that must then run)
 CASES = [

@@ -18,7 +18,7 @@ from plaiting.model1d.params import params_from_scenario
 from plaiting.model1d.solve import integrate, janssen_inlet_Pa, push, steady
 from plaiting.scenario import load
 
-DEFAULT = "scenarios/default.toml"
+DEFAULT = "scenarios/scaled_box.toml"
 PLANT = "scenarios/plant.toml"
 G = 9.81
 

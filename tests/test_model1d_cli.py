@@ -13,7 +13,7 @@ from plaiting.model1d.tension import max_outlet_bed_pulled_m, pulled, tension_ne
 from plaiting.scenario import load
 
 
-@pytest.mark.parametrize("path", ["scenarios/default.toml", "scenarios/plant.toml"])
+@pytest.mark.parametrize("path", ["scenarios/scaled_box.toml", "scenarios/plant.toml"])
 def test_json_has_the_keys_scripts_read(path, capsys):
     assert main(["model1d", path, "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
@@ -28,19 +28,19 @@ def test_json_has_the_keys_scripts_read(path, capsys):
 
 
 def test_text_output(capsys):
-    assert main(["model1d", "scenarios/default.toml"]) == 0
+    assert main(["model1d", "scenarios/scaled_box.toml"]) == 0
     out = capsys.readouterr().out
     assert "residence time" in out and "max_outlet_bed_m" in out
 
 
 @pytest.mark.parametrize("argv", [
-    ["model1d", "scenarios/default.toml", "--set", "model1d.nope=1"],
-    ["model1d", "scenarios/default.toml", "--set", "model1d.lateral_stress_ratio=4"],
-    ["model1d", "scenarios/default.toml", "--set", "model1d.inlet_fill_m=3"],
+    ["model1d", "scenarios/scaled_box.toml", "--set", "model1d.nope=1"],
+    ["model1d", "scenarios/scaled_box.toml", "--set", "model1d.lateral_stress_ratio=4"],
+    ["model1d", "scenarios/scaled_box.toml", "--set", "model1d.inlet_fill_m=3"],
     ["model1d", "plaiting/validation/scenes/janssen.toml"],
     ["model1d", "missing.toml"],
-    ["model1d", "scenarios/default.toml", "--vary", "jbox.wall_friction"],
-    ["model1d", "scenarios/default.toml", "--vary", "jbox.wall_friction=0.1,-1",
+    ["model1d", "scenarios/scaled_box.toml", "--vary", "jbox.wall_friction"],
+    ["model1d", "scenarios/scaled_box.toml", "--vary", "jbox.wall_friction=0.1,-1",
      "--no-figure"],
 ])
 def test_bad_input_is_one_line_exit_2(argv, capsys):
@@ -51,7 +51,7 @@ def test_bad_input_is_one_line_exit_2(argv, capsys):
 
 def test_sweep_table_and_figure(tmp_path, capsys):
     fig = tmp_path / "s.png"
-    argv = ["model1d", "scenarios/default.toml", "--vary", "jbox.inlet_height_m=0.4,0.6",
+    argv = ["model1d", "scenarios/scaled_box.toml", "--vary", "jbox.inlet_height_m=0.4,0.6",
             "--vary", "jbox.wall_friction=0.15,0.3", "--figure", str(fig)]
     assert main(argv) == 0
     out = capsys.readouterr().out
@@ -70,7 +70,7 @@ def test_sweep_table_and_figure(tmp_path, capsys):
 
 
 def _jammed():
-    return params_from_scenario(load("scenarios/default.toml", [
+    return params_from_scenario(load("scenarios/scaled_box.toml", [
         "jbox.wall_friction=0.3", "tow.friction=0.5"]))
 
 
@@ -91,7 +91,7 @@ def test_pull_tension_lifts_a_jammed_box():
 
 
 def test_no_pull_needed_where_the_push_holds_the_bed():
-    prm = params_from_scenario(load("scenarios/default.toml"))
+    prm = params_from_scenario(load("scenarios/scaled_box.toml"))
     assert tension_needed_N(prm, 0.02) == 0.0
     r = pulled(prm, 0.05, 1.0)
     # the pull is spent within the bed's top layers: it supports about its own weight of bed
@@ -105,7 +105,7 @@ def test_beside_dem_reads_the_run_scenario():
 
     from plaiting.model1d.beside import beside_dem
 
-    text = Path("scenarios/default.toml").read_text()
+    text = Path("scenarios/scaled_box.toml").read_text()
     h, ds = 0.5, 0.04
     s = [0.02 + ds * i for i in range(30)]
     rho = [0.0 if x < 0.2 else 200.0 for x in s]  # inlet column top at s = 0.2 - ds / 2
@@ -115,7 +115,7 @@ def test_beside_dem_reads_the_run_scenario():
                "residence": {"stored_length_m": 20.0, "stored_over_u_s": 40.0}}
     out = beside_dem(text, metrics)
     assert out["dem_inlet_fill_m"] == pytest.approx(h - (0.22 - ds / 2))
-    full = params_from_scenario(load("scenarios/default.toml"))
+    full = params_from_scenario(load("scenarios/scaled_box.toml"))
     assert out["max_outlet_bed_m"] == pytest.approx(push(full).max_outlet_bed_m)
     assert out["max_outlet_bed_at_dem_fill_m"] < out["max_outlet_bed_m"]
     assert out["dem_stored_over_u_s"] == 40.0
@@ -157,7 +157,7 @@ def test_profiles_beside_start_at_the_column_top_the_run_had():
 
     from plaiting.model1d.beside import profiles_beside
 
-    text = Path("scenarios/default.toml").read_text()
+    text = Path("scenarios/scaled_box.toml").read_text()
     h, ds = 0.5, 0.04
     s = [0.02 + ds * i for i in range(30)]
     rho = [0.0 if x < 0.2 else 200.0 for x in s]

@@ -333,7 +333,7 @@ def test_jbox_run_records_while_running(tmp_path):
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     args = argparse.Namespace(
-        scenario=os.path.join(root, "scenarios", "default.toml"), set=[], seed=None, sim_time=1.0
+        scenario=os.path.join(root, "scenarios", "scaled_box.toml"), set=[], seed=None, sim_time=1.0
     )
     model = cli._load_model(args)
     rrd = str(tmp_path / "run.rrd")

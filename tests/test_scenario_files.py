@@ -50,4 +50,4 @@ def test_shipped_bench_scene_is_the_default_scenario():
     # the bench ships the default scenario written out; the two must not drift apart
     from plaiting.bench.loop import DEFAULT
 
-    assert load(DEFAULT) == load(os.path.join(ROOT, "scenarios", "default.toml"))
+    assert load(DEFAULT) == load(os.path.join(ROOT, "scenarios", "scaled_box.toml"))

@@ -1,7 +1,7 @@
 """What HDF5 filters cost a run file: size and run wall time with and without checksums and
 compression, on the same run.
 
-    python -m plaiting.bench.filters [--scenario scenarios/default.toml] [--sim-time 20]
+    python -m plaiting.bench.filters [--scenario scenarios/scaled_box.toml] [--sim-time 20]
         [--repeats 2]
 
 The scenario is run once; then its frames, series and tow records are written again into a
@@ -92,7 +92,7 @@ def measure(scenario: str, sim_time_s: float, repeats: int) -> list[dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="scenarios/default.toml")
+    ap.add_argument("--scenario", default="scenarios/scaled_box.toml")
     ap.add_argument("--sim-time", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()

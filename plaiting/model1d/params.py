@@ -111,7 +111,7 @@ def params_from_scenario(scn: ScenarioDef, where: str = "scenario") -> Model1DPa
     missing = [s for s in ("jbox", "tow", "emitter") if getattr(scn, s) is None]
     if missing:
         raise InputError(f"the 1D model needs [{'], ['.join(missing)}]", where,
-                         "give a J-box scenario (scenarios/default.toml, scenarios/plant.toml)")
+                         "give a J-box scenario (scenarios/scaled_box.toml, scenarios/plant.toml)")
     j, t, m = scn.jbox, scn.tow, scn.model1d or Model1DDef()
     depth = j.depth_m if j.depth_m else 2.0 * j.width_m
     rho_loose, rho_dense, p_c = default_density(scn, depth)

@@ -3,7 +3,7 @@
 A sweep file is TOML with one ``[sweep]`` table::
 
     [sweep]
-    base = "../default.toml"     # scenario file, relative to this sweep file
+    base = "../scaled_box.toml"     # scenario file, relative to this sweep file
     seeds = 3                    # N (seeds 1..N) or an explicit list [1, 7, 9]
     mode = "grid"                # "grid": every combination; "list": the i-th values together
     analyses = ["bed_tilt", "inner_gap", "residence"]   # process analysers to run per run
