@@ -18,7 +18,7 @@ from plaiting import startup as _startup
 _startup.install_if_program()  # Ctrl-C from the program's first line (see plaiting.startup)
 
 _API = ("run", "analyse", "load_run", "sweep", "load_model", "Analysis", "RunData", "Frame")
-__all__ = [*_API, "InputError", "StabilityError", "__version__"]
+__all__ = [*_API, "Simulation", "InputError", "StabilityError", "__version__"]
 
 
 def __getattr__(name: str):
@@ -26,6 +26,10 @@ def __getattr__(name: str):
         from plaiting import api
 
         return getattr(api, name)
+    if name == "Simulation":
+        from plaiting.simulation import Simulation
+
+        return Simulation
     if name in ("InputError", "StabilityError"):
         from plaiting import errors
 

@@ -296,6 +296,12 @@ def format_metrics(res: dict, indent: str = "") -> str:
 def cmd_bench(args) -> int:
     from plaiting.bench.loop import run_bench
 
+    if args.scene:
+        from plaiting.bench.steady import bench_scene, format_scene_bench
+
+        res = bench_scene(args.scene, args.sim_time, args.set)
+        print(json.dumps(res, indent=2) if args.json else format_scene_bench(res))
+        return 0
     res = run_bench(sizes=args.sizes, steps=args.steps)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -551,6 +557,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--steps", type=int, default=625,
                    help="steps timed per measurement (625: one frame interval of the "
                         "default scenario)")
+    b.add_argument("--scene", metavar="STATE", help="instead: steady pull-off from a shipped "
+                   "packed state (plant_regime = plant_regime_steady), its own scenario run "
+                   "for --sim-time s")
+    b.add_argument("--sim-time", type=float, default=2.0, help="with --scene: simulated "
+                   "seconds to time")
+    b.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="with --scene: override a scenario value (a solver rung)")
     b.set_defaults(func=cmd_bench)
     for sp in sub.choices.values():
         _add_common(sp, top=False)

@@ -131,6 +131,16 @@ def execute(
 
 def _execute(model, out_path, *, progress, recorder, scene, guard_limits, status_every_s
              ) -> RunResult:
+    writer, scene, start_step, _ = open_run(model, out_path, scene)
+    guards = GuardState(replace(guard_limits or GuardLimits(), remedies=REMEDIES))
+    return _loop(scene, writer, guards, start_step, 0.0, progress=progress,
+                 recorder=recorder, status_every_s=status_every_s)
+
+
+def open_run(model: Model, out_path: str, scene: Scene | None = None):
+    """The scene of a new run of ``model`` and its run file (``out_path.partial``, under the
+    caller's writer lock): built empty, or from ``run.start_state`` (its run length then
+    counted from the state's time). Returns ``(writer, scene, start_step, model)``."""
     scn = model.scenario
     start_step, run_attrs = 0, {}
     if scene is None and scn.run.start_state:
@@ -171,9 +181,7 @@ def _execute(model, out_path, *, progress, recorder, scene, guard_limits, status
         run_attrs={"checkpoint_interval_s": float(scn.run.checkpoint_interval_s),
                    **run_attrs},
     )
-    guards = GuardState(replace(guard_limits or GuardLimits(), remedies=REMEDIES))
-    return _loop(scene, writer, guards, start_step, 0.0, progress=progress,
-                 recorder=recorder, status_every_s=status_every_s)
+    return writer, scene, start_step, model
 
 
 def resume(out_path: str, *, progress: bool = False, status_every_s: float = 30.0
@@ -352,17 +360,15 @@ def _segment_energy_J(model: Model) -> float:
     return 0.5 * chain.segment_mass_kg * v_src2 + 0.5 * k_max * rest_max**2
 
 
-def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: int,
-          wall_before_s: float, *, progress: bool, recorder, status_every_s: float = 30.0
-          ) -> RunResult:
-    """Steps ``start_step`` .. n_steps of ``scene``'s model, writing to ``writer``: each step
-    runs the stages feed, control, pull, step, energy, guards, series, frames, checkpoints."""
+def make_loop_state(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: int,
+                    wall_before_s: float, recorder=None) -> _LoopState:
+    """The loop's shared state for stepping ``scene`` from ``start_step`` (its triggers start
+    after that step, so a resumed or forked run fires where the unbroken one does)."""
     model = scene.model
     scn = model.scenario
     dt = model.solver.dt_s
-    out_path = writer.path
     n_steps = model.n_steps
-    lp = _LoopState(
+    return _LoopState(
         scene, writer, guards, {k: [] for k in SERIES_NAMES}, recorder, n_steps, dt,
         _segment_energy_J(model),
         puller_due=EverySteps(max(1, int(round(PULLER_CHECK_S / dt)))),
@@ -376,6 +382,74 @@ def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: i
         ckpt_due=(EveryInterval(scn.run.checkpoint_interval_s, dt, -1, start_step)
                   if scn.run.checkpoint_interval_s > 0 else None),
         wall_before_s=wall_before_s, t_wall0=time.perf_counter())
+
+
+def advance(lp: _LoopState, step: int, monitor=None) -> int:
+    """One outer step from ``step``: the stages feed, control, pull, step, energy, guards,
+    series, frames, checkpoints. Returns the new step index."""
+    t = step * lp.dt
+    _feed(lp, step, t)
+    _control(lp, step, t)
+    _pull(lp, t)
+    step = _step(lp, step)
+    ke, n_seg = _energy(lp)
+    _guards(lp, step, ke, n_seg)
+    _series(lp, step, ke, n_seg)
+    if _frames(lp, step):
+        _checkpoints(lp, step)
+        if monitor is not None:
+            monitor.update(step, n_seg, lp.guards.summary())
+    return step
+
+
+def write_last_frame(lp: _LoopState, step: int) -> None:
+    """The frame a stopped run ends with (not judged by the guards)."""
+    _write_frame(lp.scene, lp.writer, lp.guards, lp.series, step, lp.recorder, check=False)
+
+
+def close_run(lp: _LoopState, step: int, status: str, reason: str, disk_full=None) -> float:
+    """Write what a run's end writes (buffered series, tow records, controller tables,
+    guards, wall time, steps) and close the file as ``status``; returns the wall time (s).
+    With ``disk_full`` the file keeps only what was flushed."""
+    writer = lp.writer
+    wall = lp.wall_before_s + time.perf_counter() - lp.t_wall0
+    if disk_full is not None:
+        # keep to what was flushed (a frame's worth of steps since is dropped: resume redoes
+        # them); a write that failed half-way (the space check beaten by another writer)
+        # is cut back to the last flush, which needs no new space
+        if not isinstance(disk_full, DiskFullError):
+            with contextlib.suppress(Exception):
+                writer.cut(writer.flushed)
+        writer.f.attrs["wall_s"] = wall
+    else:
+        if lp.series["time_s"]:
+            writer.append_series(lp.series)
+        writer.write_tow(**_tow_arrays(lp.scene))
+        if lp.scene.controller is not None:
+            writer.write_table("controller", lp.scene.controller.log)
+        if lp.scene.level is not None:
+            writer.write_table("level_control", lp.scene.level.log)
+            writer.f["level_control"].attrs.update(lp.scene.level.attrs())
+        writer.f.attrs["guards"] = json.dumps(lp.guards.summary())
+        writer.f.attrs["wall_s"] = wall
+        writer.f.attrs["steps"] = step
+    try:
+        writer.close(status, reason)
+    except OSError as exc:
+        if disk_full is None or not is_disk_full(exc):
+            raise
+    return wall
+
+
+def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: int,
+          wall_before_s: float, *, progress: bool, recorder, status_every_s: float = 30.0
+          ) -> RunResult:
+    """Steps ``start_step`` .. n_steps of ``scene``'s model, writing to ``writer``
+    (:func:`advance` per step, :func:`close_run` at the end)."""
+    dt = scene.model.solver.dt_s
+    out_path = writer.path
+    lp = make_loop_state(scene, writer, guards, start_step, wall_before_s, recorder)
+    n_steps = lp.n_steps
     status, reason = "complete", ""
     disk_full = None
     step = start_step
@@ -395,17 +469,7 @@ def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: i
         while step < n_steps:
             if stop["signal"] is not None:
                 raise KeyboardInterrupt
-            t = step * dt
-            _feed(lp, step, t)
-            _control(lp, step, t)
-            _pull(lp, t)
-            step = _step(lp, step)
-            ke, n_seg = _energy(lp)
-            _guards(lp, step, ke, n_seg)
-            _series(lp, step, ke, n_seg)
-            if _frames(lp, step):
-                _checkpoints(lp, step)
-                monitor.update(step, n_seg, lp.guards.summary())
+            step = advance(lp, step, monitor)
     except KeyboardInterrupt:
         status, reason = "interrupted", f"interrupted at step {step}"
         try:
@@ -425,34 +489,9 @@ def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: i
         for sig, handler in old.items():
             signal.signal(sig, handler)
         monitor.close()
-        wall = wall_before_s + time.perf_counter() - lp.t_wall0
         if recorder is not None:
             recorder.close()
-        if disk_full is not None:
-            # keep to what was flushed (a frame's worth of steps since is dropped: resume redoes
-            # them); a write that failed half-way (the space check beaten by another writer)
-            # is cut back to the last flush, which needs no new space
-            if not isinstance(disk_full, DiskFullError):
-                with contextlib.suppress(Exception):
-                    writer.cut(writer.flushed)
-            writer.f.attrs["wall_s"] = wall
-        else:
-            if lp.series["time_s"]:
-                writer.append_series(lp.series)
-            writer.write_tow(**_tow_arrays(lp.scene))
-            if lp.scene.controller is not None:
-                writer.write_table("controller", lp.scene.controller.log)
-            if lp.scene.level is not None:
-                writer.write_table("level_control", lp.scene.level.log)
-                writer.f["level_control"].attrs.update(lp.scene.level.attrs())
-            writer.f.attrs["guards"] = json.dumps(lp.guards.summary())
-            writer.f.attrs["wall_s"] = wall
-            writer.f.attrs["steps"] = step
-        try:
-            writer.close(status, reason)
-        except OSError as exc:
-            if disk_full is None or not is_disk_full(exc):
-                raise
+        wall = close_run(lp, step, status, reason, disk_full)
         if status == "complete":
             checkpoint.remove(out_path)
     if disk_full is not None:

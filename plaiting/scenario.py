@@ -235,8 +235,10 @@ class RunDef(_Section):
                                     "(plant_regime_steady) or a .jbxstate path, relative to "
                                     "the scenario file (docs/states.md); sim_time_s and "
                                     "feed_time_s then count from the state's time")
-    keep_states: bool = Field(False, description="keep every checkpoint as a packed state "
-                              "in RUN.h5.states/ (for 'jbox state' and run.start_state)")
+    # None (left out of the stored scenario, so older scenario digests still match) = false
+    keep_states: bool | None = Field(None, description="keep every checkpoint as a packed "
+                                     "state in RUN.h5.states/ (for 'jbox state' and "
+                                     "run.start_state); default false")
 
 
 class OutputsDef(_Section):

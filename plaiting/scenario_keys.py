@@ -35,8 +35,8 @@ def unit_of(name: str, annotation) -> str:
     for suffix, unit in _SUFFIX_UNITS:
         if name.endswith(suffix):
             return unit
-    if annotation is bool or "bool" in str(annotation):
-        return ""
+    if annotation is bool or "bool" in str(annotation) or "str" in str(annotation):
+        return ""  # flags, names and paths have no unit
     return "1"
 
 

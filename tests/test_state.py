@@ -157,3 +157,16 @@ def test_jbox_state_writes_the_state_at_a_kept_time(original, tmp_path):
     r = subprocess.run([sys.executable, "-m", "plaiting.cli", "state", out, "--at", "0.7",
                         "-o", str(tmp_path / "t.jbxstate")], capture_output=True, text=True)
     assert r.returncode == 2 and "the run has states at t = 0.5, 1, 1.5 s" in r.stderr
+
+
+def test_bench_scene_runs_a_state_and_reports_its_figures(original):
+    from plaiting.bench.steady import bench_scene
+
+    _, _, out = original
+    r = bench_scene(state.kept_states(out)[1.5], sim_time_s=0.5, skip_s=0.0)
+    assert r["status"] == "complete" and r["sim_time_s"] == pytest.approx(0.5)
+    assert r["sim_s_per_wall_hour"] > 0 and 0 < r["engine_fraction"] < 1
+    assert r["segments"]["start"] == state.read_header(state.kept_states(out)[1.5])[0][
+        "segments"]
+    assert set(r["stability"]) == {"max_joint_stretch", "overlap_p99_fraction",
+                                   "max_overlap_fraction"}
