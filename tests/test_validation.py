@@ -106,7 +106,7 @@ def test_capstan_within_3_percent(mu, wrap, solver):
 
 
 # The J-box bend is a 180-degree wrap. At the depth-faithful solver (dt 0.8 ms, 4 substeps x 3
-# iterations: the cheapest rung of the deep-column ladder, see README) the capstan law holds up
+# iterations: the cheapest rung of the deep-column ladder, docs/results.md) the capstan law holds up
 # to mu theta = 0.6 pi. Each case is repeated at four (slack-end load, pull speed) pairs, which
 # the slow-limit law does not depend on; tolerance 3 % on the mean over the repeats, and the
 # repeats' own standard error must be under 1 % (so a pass is not one lucky average).

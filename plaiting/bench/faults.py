@@ -3,7 +3,7 @@ output, and feed every reader damaged files; print a table of the cases tried an
 
     python -m plaiting.bench.faults [--kills 8] [--flips 12] [--seed 1] [--keep DIR]
 
-"Handled" means what the README promises: bad input is exit 2 and one line and touches no
+"Handled" means what docs/cli.md promises: bad input is exit 2 and one line and touches no
 output; a kill, an interrupt or a full disk never loses a flushed frame and the run resumes
 to the numbers of an unbroken run; a second writer is refused; a damaged file is refused,
 or (a flipped byte that lands where nothing is read) gives the very same numbers. Exit 1

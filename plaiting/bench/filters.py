@@ -9,8 +9,8 @@ fresh run file under each configuration (the same numbers, frame by frame, with 
 after each as a run does), and the file size and the time spent writing are reported (best
 and worst of ``--repeats``). Timing only the writes keeps the physics, which costs far more
 and varies more, out of the comparison. Run
-files use Fletcher-32 alone (:data:`dem.io.runfile.FILTERS`): see the README for the figures
-and why compression was left off.
+files use Fletcher-32 alone (:data:`dem.io.runfile.FILTERS`): see docs/cli.md (Run file) for
+the figures and why compression was left off.
 """
 
 from __future__ import annotations
