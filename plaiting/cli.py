@@ -1,5 +1,5 @@
 """The ``jbox`` command line: run, resume, state, analyse, export, keys, record, view,
-validate, sweep, report, bench.
+validate, sweep, report, bench, model1d, continuum, towline.
 
 Exit codes: 0 ok, 2 bad input (one line ``error: <what> (<where>): <how to fix>``, no
 traceback, no output touched), 1 failure (a stability guard, an internal error; ``--debug``
@@ -537,6 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("path", help="RUN.rrd, or RUN.h5 (recorded next to it first)")
     v.set_defaults(func=cmd_view)
 
+    from plaiting.continuum.cli import add_continuum_parser
     from plaiting.model1d.cli import add_model1d_parser
     from plaiting.report.cli import add_report_parser
     from plaiting.sweep.cli import add_sweep_parser
@@ -547,6 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub)
     add_report_parser(sub)
     add_model1d_parser(sub)
+    add_continuum_parser(sub)
     add_towline_parser(sub)
 
     b = sub.add_parser("bench", help="throughput of the run loop against bare space.step",

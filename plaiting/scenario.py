@@ -283,6 +283,45 @@ class Model1DDef(_Section):
                                   "bed top, carried into the bed along the tow")
 
 
+class ContinuumDef(_Section):
+    """The steady 2D plastic flow model of the box (``jbox continuum``; see docs/continuum.md).
+    The DEM does not read this section. Left-out values (None) are derived from [jbox], [tow]
+    and the 1D model by :func:`plaiting.continuum.params.params_from_scenario`."""
+
+    cell_size_m: float | None = Field(None, gt=0, le=1.0, description="mesh cell size; "
+                                      "default w / 12")
+    regularisation: float = Field(1e-3, gt=0, le=1.0, description="eps of the regularised "
+                                  "flow law as a fraction of the feed's strain rate V_in / w")
+    yield_law: Literal["constant", "pressure"] = Field("constant", description="sigma_0 "
+                                                       "constant (von Mises, the report), or "
+                                                       "c_0 + mu_i p (pressure-dependent)")
+    yield_stress_Pa: float | None = Field(None, gt=0, le=1e7, description="constant sigma_0; "
+                                          "default mu_tt rho g w (the tow's friction under a "
+                                          "head of one duct width)")
+    cohesion_Pa: float = Field(0.0, ge=0, le=1e7, description="c_0 of the pressure-dependent "
+                               "yield stress")
+    internal_friction: float | None = Field(None, ge=0, le=3.0, description="mu_i of the "
+                                            "pressure-dependent yield stress; default the "
+                                            "tow friction")
+    plastic_viscosity_Pa_s: float = Field(0.0, ge=0, le=1e9, description="mu_p (Bingham); 0: "
+                                          "rigid-plastic")
+    compressible: bool = Field(False, description="mass conservation with the 1D model's "
+                               "rho(p) (else a constant density: the 1D profile's mean)")
+    inlet_fill_m: float | None = Field(None, gt=0, le=8.0, description="inlet column top "
+                                       "above the bend centre; default the 1D model's")
+    outlet_bed_m: float | None = Field(None, gt=0, le=8.0, description="outlet bed surface "
+                                       "above the bend centre; default the 1D model's bed, "
+                                       "or the puller's start height where the 1D model jams")
+    profile_height_m: float | None = Field(None, gt=0, le=8.0, description="height of the "
+                                           "outlet velocity profile; default half the bed")
+    slip_regularisation: float = Field(1e-3, gt=0, le=1.0, description="delta / V_in of the "
+                                       "regularised wall friction")
+    picard_tolerance: float = Field(1e-4, gt=0, le=0.1, description="relative velocity change "
+                                    "that ends a Picard level")
+    max_iterations: int = Field(60, ge=1, le=10000, description="Picard iterations per eps "
+                                "level at most")
+
+
 class ScenarioDef(_Section):
     """A whole scenario: the parts present, plus solver, run and outputs."""
 
@@ -292,6 +331,7 @@ class ScenarioDef(_Section):
     puller: PullerDef | None = None
     controller: ControllerDef | None = None
     model1d: Model1DDef | None = None
+    continuum: ContinuumDef | None = None
     level_control: LevelControlDef | None = None
     solver: SolverSettings = SolverSettings()
     run: RunDef = RunDef()
@@ -401,6 +441,7 @@ SECTIONS: dict[str, type[_Section]] = {
     "puller": PullerDef,
     "controller": ControllerDef,
     "model1d": Model1DDef,
+    "continuum": ContinuumDef,
     "level_control": LevelControlDef,
     "solver": SolverSettings,
     "run": RunDef,

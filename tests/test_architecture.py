@@ -26,6 +26,7 @@ PACKAGES = ("dem", "plaiting")
 LAYERS = [
     ("plaiting", 8),  # the package itself: the lazy API facade over plaiting.api
     ("plaiting.api", 7), ("plaiting.model1d.cli", 7), ("plaiting.towline.cli", 7),
+    ("plaiting.continuum.cli", 7),
     ("plaiting.bench.faults", 7),  # drives the commands to break them
     ("plaiting.cli", 7), ("plaiting.sweep.cli", 7), ("plaiting.report.cli", 7),
     ("plaiting.validation.cli", 7),
@@ -33,6 +34,7 @@ LAYERS = [
     ("plaiting.sweep", 5),
     ("plaiting.recording", 4), ("plaiting.validation", 4), ("plaiting.bench", 4),
     ("plaiting.export", 4), ("plaiting.model1d", 4), ("plaiting.towline", 4),
+    ("plaiting.continuum", 4),
     ("plaiting.emitter", 3), ("plaiting.puller", 3), ("plaiting.controller", 3),
     ("plaiting.model", 3), ("plaiting.scene", 3), ("plaiting.checkpoint", 3),
     ("plaiting.run_loop", 3), ("plaiting.level", 3),

@@ -1,0 +1,52 @@
+"""The J-box as a continuum problem: domain, loads and boundaries, then one steady solve.
+
+Domain (:func:`plaiting.continuum.mesh.jbox`): the inlet column from its top (y = fill) down,
+the half-annulus bend a <= r <= b, the outlet up to the bed surface (y = bed), in the
+scenario's own coordinates (origin at the bend centre, inlet at x < 0). Loads and boundaries:
+
+- gravity, rho(p) g downward (rho constant, or the 1D law);
+- inlet top: the feed, a plug entering at V_in = lambda_l U / (rho_top w c) (mass flux
+  lambda_l U per depth c), no sideways velocity; its normal stress is what the column above
+  would have to add to drive the flow (``inlet_top_load_Pa``: <= 0 means the column's own
+  weight is enough, > 0 that the box would need a push it has not got);
+- the six walls: no penetration (penalty) and regularised Coulomb friction mu_w; a wall only
+  pushes, so friction acts on sigma_n^+ and a normal stress that would pull (sigma_n < 0) is
+  reported as the predicted gap (:mod:`plaiting.continuum.answers`), not enforced;
+- the outlet bed surface: traction-free. The pull-off removes there whatever reaches it; the
+  uniform pull-off V = Q / w is compared with the velocity arriving at the surface to give
+  the tilt rate (answers).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from plaiting.continuum.mesh import jbox as jbox_mesh
+from plaiting.continuum.params import ContinuumParams, G
+from plaiting.continuum.stokes import Problem, Solution, Solver, Wall
+from plaiting.geometry import WALL_PARTS
+
+
+def problem(cp: ContinuumParams) -> Problem:
+    """The :class:`~plaiting.continuum.stokes.Problem` of the box (module docstring)."""
+    m = cp.m1d
+    mesh = jbox_mesh(m.width_m, m.inner_radius_m, cp.fill_m, cp.bed_m, cp.cell_m)
+    v_in = cp.inflow_speed_m_per_s
+
+    def feed(x):
+        return np.stack([np.zeros(x.shape[1:]), np.full(x.shape[1:], -v_in)])
+
+    walls = {name: Wall(m.wall_friction) for name in WALL_PARTS}
+    return Problem(
+        mesh=mesh, law=cp.law, body_m_per_s2=(0.0, -m.gravity_m_per_s2 if m.gravity_m_per_s2
+                                              else -G),
+        density=cp.density, dirichlet={"inlet_top": ((0, 1), feed)}, walls=walls,
+        compressible=cp.compressible, gauge=None, rate_scale_per_s=v_in / m.width_m,
+        velocity_scale_m_per_s=v_in, slip_regularisation=cp.slip_regularisation)
+
+
+def solve(cp: ContinuumParams, log=None) -> Solution:
+    """One steady solve of the box, continued in eps down to ``cp.eps_per_s``."""
+    relax = 0.7 if cp.law.pressure_dependent or cp.compressible else 1.0
+    return Solver(problem(cp)).solve(cp.eps_per_s, tol=cp.picard_tolerance,
+                                     max_iter=cp.max_iterations, relax=relax, log=log)
