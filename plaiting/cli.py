@@ -199,16 +199,16 @@ def cmd_resume(args) -> int:
 
 
 def analyse_file(path: str, only: list[str] | None = None) -> dict:
-    from plaiting.analysis.process import ANALYSERS
+    from plaiting.analysis.process import ANALYSERS, OPTIONAL_ANALYSERS
     from plaiting.analysis.run_metrics import all_metrics
     from plaiting.errors import nearest
 
-    known = ["mass_balance", "stability", "run", *ANALYSERS, "model1d"]
+    known = ["mass_balance", "stability", "run", *ANALYSERS, *OPTIONAL_ANALYSERS, "model1d"]
     for name in only or []:
         if name not in known:
             raise InputError(f"unknown analyser '{name}'", "--only", nearest(name, known))
     want_1d = not only or "model1d" in only
-    process = set(only) & set(ANALYSERS) if only else None
+    process = set(only) & {*ANALYSERS, *OPTIONAL_ANALYSERS} if only else None
     if want_1d and process is not None:  # what the 1D comparison reads
         process |= {"density_profile", "bed_tilt", "residence"}
     with open_run(path) as f:

@@ -19,6 +19,11 @@ pass over its frames and returns a JSON-ready dict with one object per analyser:
     tension            pull-off force: mean_N, std_N, peak_frequencies_hz, spikes, lags
     analysis_info      wall time, frames read, seconds per analyser
 
+and, only when named in ``only`` (``jbox analyse --only fields``; a grid is large):
+
+    fields             coarse-grained bulk density and velocity on a grid over the box,
+                       averaged after the fill (Gaussian kernel, see fields.py)
+
 Every number is finite or None; an object whose headline values are None carries a ``reason``.
 ``only`` restricts the work to the named analysers. ``write_analysis`` stores a result in the
 run file's /analysis group: attr ``metrics_json`` (the scalars), dataset ``metrics_json`` (all
@@ -51,6 +56,7 @@ from .bed_tilt import bed_tilt_frame, default_cell_m, summarise_bed_tilt
 from .bend import BOTTOM, ENTRY, EXIT, BendTracer, bend_displacement
 from .common import TowShape, null_result
 from .density import centreline_edges, default_ds_m, mass_along_centreline, summarise_density
+from .fields import FieldAccumulator
 from .inner_gap import inner_gap_frame, summarise_inner_gap
 from .layer_order import layer_order
 from .pillowing import PillowTracker, slipping_groups
@@ -61,6 +67,7 @@ from .tension import tension
 
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
              "density_profile", "stress", "bend_displacement", "pillowing", "tension")
+OPTIONAL_ANALYSERS = ("fields",)  # run only when asked for by name
 MIN_ORDER = 20  # segments a bed (or inlet section) needs for its order to count
 LATE_FRACTION = 0.2  # density and stress average over the last 20 % of the run's frames
 SETTLE_FRACTION = 0.5  # scrumple: a sweep's tow is measured half a sweep after it ends
@@ -154,9 +161,10 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     """
     t_start = time.perf_counter()
     want = set(ANALYSERS) if only is None else set(only)
-    unknown = want - set(ANALYSERS)
+    unknown = want - set(ANALYSERS) - set(OPTIONAL_ANALYSERS)
     if unknown:
-        raise ValueError(f"unknown analyser(s) {sorted(unknown)}; known: {', '.join(ANALYSERS)}")
+        raise ValueError(f"unknown analyser(s) {sorted(unknown)}; known: "
+                         f"{', '.join(ANALYSERS + OPTIONAL_ANALYSERS)}")
     if "geometry" not in f or "tow" not in f:
         raise ValueError("run file has no /geometry or /tow group: not a J-box run")
     geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
@@ -213,10 +221,21 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     order_rows: list[tuple[float, float, float, float, float]] = []
     n_front = 0  # frames measured behind the tow's front for want of an outlet bed
     last_ids, last_pos = np.zeros(0, np.int64), np.zeros((0, 2))
+    fields = None
+    if "fields" in want:
+        fields = FieldAccumulator(geom, tow.segment_length_m, tow.segment_mass_kg)
+        t_fill = fill_end_s(f, pulled) if len(pulled) else None
+        fields_from = t_fill if t_fill is not None else float(late_from)
 
     for k in range(nf):
         t0 = time.perf_counter()
-        fr = frames.read(k, velocity=bool(pillows is not None or sweeps.get(k)))
+        in_fields = fields is not None and frames.time[k] >= fields_from
+        fr = frames.read(k, velocity=bool(pillows is not None or sweeps.get(k) or in_fields))
+        if in_fields and len(fr["seg_id"]):
+            t1 = time.perf_counter()
+            inside = geom.region_of(fr["position"], **AS_BUILT) >= 0
+            fields.add(fr["t"], fr["position"][inside], fr["velocity"][inside])
+            cost["fields"] += time.perf_counter() - t1
         cost["read"] += time.perf_counter() - t0
         pos, ang, ids = fr["position"], fr["angle"], fr["seg_id"]
         tilt["t"][k] = fr["t"]
@@ -385,6 +404,8 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
             out["tension"] = null_result("run recorded no pull force series",
                                          ("mean_N", "std_N", "peak_frequencies_hz"))
         cost["tension"] += time.perf_counter() - t0
+    if fields is not None:
+        out["fields"] = fields.result()
     out["analysis_info"] = {
         "wall_s": time.perf_counter() - t_start,
         "n_frames": int(nf),

@@ -35,6 +35,7 @@ import math
 import numpy as np
 
 from plaiting.continuum.material import YIELD_LEVEL
+from plaiting.continuum.mesh import jbox_counts
 from plaiting.continuum.params import ContinuumParams
 from plaiting.continuum.stokes import Solution
 from plaiting.geometry import WALL_PARTS, JBoxGeometry
@@ -69,6 +70,9 @@ def section(cp: ContinuumParams, sol: Solution, kind: str, where: float, n: int 
     a, b = cp.m1d.a, cp.m1d.b
     d = INSET * (b - a)
     r = np.linspace(a + d, b - d, n)
+    if kind == "bend":  # the outer arc is a polygon of chords: stay inside it
+        nb = jbox_counts(b - a, a, cp.fill_m, cp.bed_m, cp.cell_m)[2]
+        r = np.linspace(a + d, b * math.cos(0.5 * math.pi / nb) - d, n)
     if kind == "outlet":
         pts = np.stack([r, np.full(n, where)])
         u, p = probe(sol, pts)

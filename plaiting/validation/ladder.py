@@ -32,6 +32,9 @@ LADDERS = {
     "model1d": [(8e-4, 10, 1), (4e-4, 10, 1), (8e-4, 30, 1), (8e-4, 10, 2)],
     # the steady tow line has no DEM solver: its rungs are the ODE tolerance
     "towline": [(f"rtol {r:g}", [f"towline.rtol={r}"]) for r in (1e-4, 1e-6, 1e-8, 1e-10)],
+    # the continuum model's rungs scale every mesh of its checks
+    "continuum": [(f"mesh x{r:g}", [f"continuum_check.resolution={r}"])
+                  for r in (0.5, 0.75, 1.0, 1.5)],
 }
 FIELDS = ["case", "rung", "dt_s", "iterations", "substeps", "error", "tolerance", "passed",
           "wall_s", "measured", "expected"]

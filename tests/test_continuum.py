@@ -1,0 +1,168 @@
+"""The 2D plastic flow model (plaiting.continuum): law, meshes, closed forms, the box, CLI.
+
+Fast versions here (coarse meshes, seconds); the full checks at their stated tolerances
+(``jbox validate continuum``) and the plant's one-minute budget are marked ``physics``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from plaiting.continuum import checks
+from plaiting.continuum.material import YIELD_RATE_FACTOR, PlasticLaw
+from plaiting.continuum.mesh import jbox as jbox_mesh
+from plaiting.geometry import WALL_PARTS
+
+COARSE = ["continuum.cell_size_m=0.025", "continuum.regularisation=0.01"]
+
+
+def test_law_is_von_mises_in_the_limit():
+    law = PlasticLaw(100.0, 0.0, 0.0)
+    rate = np.array([1e-4, 1.0, 10.0])
+    tau = 2 * law.viscosity(rate, 1e-8) * rate
+    assert np.allclose(tau, 100.0, rtol=1e-6)
+    # yielded from |D'| = 7.02 eps on
+    eps = 1e-3
+    assert law.yielded(1.01 * YIELD_RATE_FACTOR * eps, eps)
+    assert not law.yielded(0.99 * YIELD_RATE_FACTOR * eps, eps)
+    drucker = PlasticLaw(10.0, 0.5)
+    assert drucker.yield_stress(200.0) == pytest.approx(110.0)
+    assert drucker.yield_stress(-50.0) == pytest.approx(10.0)  # no strength from tension
+
+
+def test_jbox_mesh_covers_the_box_and_names_its_walls():
+    a, w, fill, bed = 0.06, 0.15, 0.5, 0.1
+    m = jbox_mesh(w, a, fill, bed, w / 8)
+    assert set(WALL_PARTS) | {"inlet_top", "outlet_top"} <= set(m.boundaries)
+    x, y = m.p[:, m.t]
+    area = 0.5 * np.abs((x[1] - x[0]) * (y[2] - y[0]) - (x[2] - x[0]) * (y[1] - y[0])).sum()
+    exact = w * fill + w * bed + 0.5 * math.pi * ((a + w) ** 2 - a ** 2)
+    assert area == pytest.approx(exact, rel=2e-3)  # the bend's chords sag inside the arcs
+    # every boundary facet is named once
+    named = np.concatenate(list(m.boundaries.values()))
+    assert len(np.unique(named)) == len(named) == len(m.boundary_facets())
+
+
+def test_bingham_poiseuille_coarse():
+    r = checks.poiseuille(resolution=0.5)
+    assert r["converged"]
+    assert r["profile_error"] < checks.PROFILE_TOL
+    assert r["plug_error"] < 2 * checks.PLUG_TOL  # half the cells: twice the tolerance
+
+
+def test_janssen_duct_coarse():
+    r = checks.janssen(resolution=0.5)
+    assert r["converged"]
+    assert r["janssen_error"] < checks.JANSSEN_TOL
+    assert r["lateral_stress_ratio_K"] == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.fixture(scope="module")
+def default_result():
+    from plaiting.continuum.answers import summarise
+    from plaiting.continuum.jbox import solve
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.scenario import load
+
+    cp = params_from_scenario(load("scenarios/default.toml", COARSE))
+    sol = solve(cp)
+    return cp, sol, summarise(cp, sol)
+
+
+def test_box_answers_the_issue_keys(default_result):
+    _, sol, res = default_result
+    assert sol.converged
+    for key in ("velocity_profile_outlet", "flux_asymmetry", "tilt_rate_deg_per_s",
+                "inner_wall_contact", "wall_forces", "yielded_fraction", "yield_boundaries",
+                "radial_displacement", "residence_time_s", "stored_mass_kg", "model1d"):
+        assert key in res
+    assert set(res["wall_forces"]) == set(WALL_PARTS)
+    assert 0.0 <= res["yielded_fraction"] <= 1.0
+    assert 0.0 <= res["inner_wall_contact"]["gap_fraction"] <= 1.0
+    # a larger flux on the outer half raises the outer side: the same sign as the tilt rate
+    assert np.sign(res["tilt"]["surface_flux_asymmetry"]) == np.sign(res["tilt_rate_deg_per_s"])
+    json.dumps(res)  # plain JSON
+
+
+def test_box_conserves_mass(default_result):
+    _, _, res = default_result
+    assert res["mass_conservation_error"] < checks.MASS_TOL
+    # the stored mass is the 1D model's mean density over the same kind of domain
+    assert res["residence_time_s"] == pytest.approx(res["stored_mass_kg"] / 0.165, rel=1e-9)
+
+
+def test_box_outer_wall_is_pressed_harder_than_inner(default_result):
+    _, _, res = default_result
+    f = res["wall_forces"]
+    assert f["bend_outer"]["normal_N"] > f["bend_inner"]["normal_N"] > 0
+
+
+def test_cli_json_vtk_and_figure(tmp_path, capsys):
+    import h5py
+
+    from plaiting.cli import main
+
+    vtk, png = tmp_path / "c.vtkhdf", tmp_path / "c.png"
+    sets = [a for s in COARSE for a in ("--set", s)]
+    rc = main(["continuum", "scenarios/default.toml", *sets, "--json", "--vtk", str(vtk),
+               "--figure", str(png)])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert "flux_asymmetry" in res
+    with h5py.File(vtk) as f:
+        g = f["VTKHDF"]
+        assert g.attrs["Type"] == b"UnstructuredGrid"
+        n = int(g["NumberOfPoints"][0])
+        assert g["PointData/velocity_m_per_s"].shape == (n, 3)
+    assert png.stat().st_size > 1000
+    # an existing output is refused without --force
+    assert main(["continuum", "scenarios/default.toml", "--vtk", str(vtk)]) == 2
+
+
+def test_vtkhdf_reads_in_vtk(tmp_path):
+    vtk = pytest.importorskip("vtk")
+    from plaiting.continuum.jbox import solve
+    from plaiting.continuum.output import write_vtkhdf
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.scenario import load
+
+    cp = params_from_scenario(load("scenarios/default.toml", COARSE + [
+        "continuum.regularisation=0.1"]))
+    sol = solve(cp)
+    path = tmp_path / "c.vtkhdf"
+    write_vtkhdf(sol, str(path))
+    r = vtk.vtkHDFReader()
+    r.SetFileName(str(path))
+    r.Update()
+    out = r.GetOutput()
+    assert out.GetNumberOfPoints() == sol.basis_u.mesh.p.shape[1]
+    assert out.GetNumberOfCells() == sol.basis_u.mesh.t.shape[1]
+    assert out.GetPointData().GetArray("velocity_m_per_s") is not None
+
+
+@pytest.mark.physics
+def test_validate_continuum_passes():
+    from plaiting.validation import run_case
+
+    r = run_case("continuum")
+    assert r["passed"], r["details"]["ratios"]
+
+
+@pytest.mark.physics
+def test_plant_answers_within_a_minute_of_cpu():
+    from plaiting.continuum.answers import summarise
+    from plaiting.continuum.jbox import solve
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.scenario import load
+
+    t0 = time.process_time()
+    cp = params_from_scenario(load("scenarios/plant.toml"))
+    res = summarise(cp, solve(cp))
+    assert time.process_time() - t0 < 60.0
+    assert res["solver"]["converged"]
+    assert res["mass_conservation_error"] < checks.MASS_TOL
