@@ -11,6 +11,8 @@ puller, controllers, series, frames, guards, checkpoints). It then reads the run
 Figures (``--json`` keys):
 
 - ``sim_s_per_wall_hour``: simulated seconds per wall hour on this machine, one process;
+- ``sim_s_per_cpu_hour``: the same per hour of this process's CPU time (on a shared machine
+  the fair figure: wall time also counts what else runs);
 - ``engine_fraction``: the share of wall time spent in ``World.step``;
 - ``segments``: segments in the box at the start (the state's) and at the end;
 - ``bend_zone_residence_s``: the time the tow takes through the bend at the feed speed,
@@ -94,9 +96,9 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
         out = keep or os.path.join(tmp, "bench.h5")
         World.step = timed
         try:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = execute(model, out)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             World.step = step0
         from dem.io.reader import open_run
@@ -121,6 +123,9 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
         "sim_time_s": sim,
         "wall_s": wall,
         "sim_s_per_wall_hour": 3600.0 * sim / wall if wall > 0 else None,
+        "cpu_s": cpu,
+        # CPU time: the fair figure on a shared machine (wall time counts the others' work)
+        "sim_s_per_cpu_hour": 3600.0 * sim / cpu if cpu > 0 else None,
         "engine_fraction": engine["s"] / wall if wall > 0 else None,
         "steps_per_s": (res.steps - state.start_step(head, model.solver.dt_s)) / wall,
         "solver": f"{model.solver.substeps} x {model.solver.iterations}, dt "
@@ -141,7 +146,8 @@ def format_scene_bench(r: dict) -> str:
     return "\n".join([
         f"scene {r['scene']} from t = {r['start_time_s']:g} s, solver {r['solver']}",
         f"  {r['sim_time_s']:.2f} s simulated in {r['wall_s']:.1f} s wall: "
-        f"{r['sim_s_per_wall_hour']:.0f} s per wall hour, {r['steps_per_s']:.1f} steps/s, "
+        f"{r['sim_s_per_wall_hour']:.0f} s per wall hour ({r['sim_s_per_cpu_hour']:.0f} per CPU "
+        f"hour), {r['steps_per_s']:.1f} steps/s, "
         f"engine {100 * r['engine_fraction']:.0f} % of the wall time",
         f"  segments {r['segments']['start']} -> {r['segments']['end']}, bend-zone "
         f"residence {r['bend_zone_residence_s']:.1f} s",
@@ -166,9 +172,9 @@ def ladder(scene: str, rungs: list[str], sim_time_s: float, overrides: list[str]
 
 def format_ladder(rows: list[dict]) -> str:
     """A markdown table of a ladder (cost relative to the first rung)."""
-    base = rows[0]["wall_s"] / rows[0]["sim_time_s"]
+    base = rows[0]["cpu_s"] / rows[0]["sim_time_s"]
     out = ["| solver | joints max (% link) | overlap p99 (% t) | worst (% t) | goals | "
-           "sim s / wall h | cost |", "|---|---|---|---|---|---|---|"]
+           "sim s / wall h | CPU cost |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["stability"]
         out.append(f"| {r['solver']} | {100 * s['max_joint_stretch']:.1f} | "
@@ -176,7 +182,7 @@ def format_ladder(rows: list[dict]) -> str:
                    f"{100 * s['max_overlap_fraction']:.1f} | "
                    f"{'met' if r['depth_goals_met'] else 'missed'} | "
                    f"{r['sim_s_per_wall_hour']:.0f} | "
-                   f"{(r['wall_s'] / r['sim_time_s']) / base:.2f} |")
+                   f"{(r['cpu_s'] / r['sim_time_s']) / base:.2f} |")
     return "\n".join(out)
 
 

@@ -1,0 +1,85 @@
+"""The plant-regime box and its steady default (long: behind the 'physics' marker).
+
+- The capstan at the plant-regime scene's own solver (read from scenarios/plant_regime.toml)
+  holds within 3 % of e^(mu theta) up to mu theta = 0.6 pi, and the case's own standard
+  error of the ratio (block means over the averaged half of the pull) is at most 1 %: the
+  pull lasts 8 s, so 4 s of steady sliding are averaged (1.2 s gave 21 % standard error).
+- The default scenario (the steady box from the shipped packed state) holds a bed in at
+  least 80 % of its frames and meets the depth goals in its own stability (joints <= 2 % of
+  a link, overlap p99 <= 5 %, worst <= 20 % of the thickness), with nothing lost.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import pytest
+
+from plaiting.scenario import load
+from plaiting.validation import run_case
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PLANT_REGIME = os.path.join(ROOT, "scenarios", "plant_regime.toml")
+DEFAULT = os.path.join(ROOT, "scenarios", "default.toml")
+
+
+def _solver_overrides(path: str) -> list[str]:
+    s = load(path).solver
+    return [f"solver.dt_s={s.dt_s!r}", f"solver.substeps={s.substeps}",
+            f"solver.iterations={s.iterations}"]
+
+
+def test_default_runs_the_plant_regime_solver():
+    assert _solver_overrides(DEFAULT) == _solver_overrides(PLANT_REGIME)
+    assert load(DEFAULT).run.start_state
+
+
+@pytest.mark.physics
+@pytest.mark.parametrize("mu,wrap", [(0.3, 180), (0.6, 180), (0.4, 270)])
+def test_capstan_at_the_plant_regime_solver(mu, wrap):
+    r = run_case("capstan", [f"capstan.friction={mu}", f"capstan.wrap_deg={wrap}",
+                             "capstan.pull_time_s=8.0", *_solver_overrides(PLANT_REGIME)])
+    assert r["expected"] == pytest.approx(math.exp(mu * math.radians(wrap)))
+    assert r["rel_error"] <= 0.03, r
+    assert r["details"]["rel_error_sem"] <= 0.01, r
+
+
+@pytest.mark.physics
+def test_default_is_a_steady_level_held_bed(tmp_path):
+    from plaiting.cli import analyse_file, main
+
+    out = tmp_path / "d.h5"
+    assert main(["run", DEFAULT, "-o", str(out), "--quiet"]) == 0
+    m = analyse_file(str(out))
+    assert m["mass_balance"]["lost_m"] == 0 and m["mass_balance"]["escaped_segments"] == 0
+    assert m["bed_tilt"]["fraction_of_steady_frames"] >= 0.8, m["bed_tilt"]
+    s = m["stability"]
+    assert s["max_joint_stretch"] <= 0.02, s
+    assert s["overlap_p99_fraction"] <= 0.05, s
+    assert s["max_overlap_fraction"] <= 0.20, s
+
+
+def test_the_shipped_state_fits_the_default_and_is_small():
+    from plaiting import state
+    from plaiting.provenance import versions
+    from plaiting.run_loop import load_model
+
+    model = load_model(DEFAULT)  # refuses a state of another box or tow
+    path = state.resolve(model.scenario.run.start_state)
+    head, _ = state.read_header(path)
+    assert head["segments"] > 3000 and head["time_s"] > 100.0
+    assert os.path.getsize(path) < 3e6  # a few MB at most
+    assert state.check_start(model, versions()) == path
+
+
+def test_the_default_starts_from_the_state_in_seconds(tmp_path):
+    # a few steps of the default: the state loads, the run goes on from its time
+    import plaiting
+
+    sim = plaiting.Simulation(DEFAULT)
+    t0 = sim.time_s
+    assert t0 > 100.0 and sim.n_segments > 3000
+    sim.step(5)
+    assert sim.time_s == pytest.approx(t0 + 5 * sim.model.solver.dt_s)
+    sim.close()
