@@ -3,7 +3,9 @@
 - The capstan at the plant-regime scene's own solver (read from scenarios/plant_regime.toml)
   holds within 3 % of e^(mu theta) up to mu theta = 0.6 pi, and the case's own standard
   error of the ratio (block means over the averaged half of the pull) is at most 1 %: the
-  pull lasts 8 s, so 4 s of steady sliding are averaged (1.2 s gave 21 % standard error).
+  pull lasts 16 s, so 8 s of steady sliding are averaged (1.2 s gave 21 % standard error;
+  8 s of pull left mu 0.4 over 270 deg at 1.3 %). Measured: mu 0.3 / 180 deg -0.35 %,
+  mu 0.6 / 180 deg -1.1 % (8 s pull), mu 0.4 / 270 deg -0.72 % with standard error 0.57 %.
 - The default scenario (the steady box from the shipped packed state) holds a bed in at
   least 80 % of its frames and meets the depth goals in its own stability (joints <= 2 % of
   a link, overlap p99 <= 5 %, worst <= 20 % of the thickness), with nothing lost.
@@ -39,7 +41,7 @@ def test_default_runs_the_plant_regime_solver():
 @pytest.mark.parametrize("mu,wrap", [(0.3, 180), (0.6, 180), (0.4, 270)])
 def test_capstan_at_the_plant_regime_solver(mu, wrap):
     r = run_case("capstan", [f"capstan.friction={mu}", f"capstan.wrap_deg={wrap}",
-                             "capstan.pull_time_s=8.0", *_solver_overrides(PLANT_REGIME)])
+                             "capstan.pull_time_s=16.0", *_solver_overrides(PLANT_REGIME)])
     assert r["expected"] == pytest.approx(math.exp(mu * math.radians(wrap)))
     assert r["rel_error"] <= 0.03, r
     assert r["details"]["rel_error_sem"] <= 0.01, r
