@@ -39,6 +39,7 @@ from dem.world import World
 from plaiting import state
 from plaiting.provenance import versions
 
+SCENE_ALIASES = {"plant_regime": "plant_regime_steady"}  # a scenario's name for its state
 DEPTH_GOALS = {"max_joint_stretch": 0.02, "overlap_p99_fraction": 0.05,
                "max_overlap_fraction": 0.20}  # link / thickness fractions (docs/states.md)
 
@@ -72,6 +73,8 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
     from plaiting.run_loop import execute
     from plaiting.scenario import apply_overrides, validate
 
+    if scene in SCENE_ALIASES:
+        scene = SCENE_ALIASES[scene]
     path = state.resolve(scene)
     head, _ = state.read_header(path)
     import tomllib
