@@ -6,6 +6,16 @@ within-run spread (std), largest |tilt|, the fraction of measured frames with
 |tilt| > threshold (frames are equally spaced, so this is the fraction of time), and the sim
 time of the first exceedance (None when the tilt never exceeds it: a censored time).
 
+The frames of one run are correlated (the bed's surface renews over a second or two), so the
+standard error of its mean tilt is taken from block means (:func:`block_mean_se`): the
+measured frames are cut into blocks of ``block_s`` seconds (5 s by default, more than twice
+the 2 s beyond which the per-frame tilt of a steady bed is uncorrelated), each block is
+averaged, and the standard error is the std of the block means over the square root of their
+number, with a 95 % interval from Student's t on n_blocks - 1 degrees of freedom. The mean is
+*beyond the noise* when that interval, widened by the estimator's bias on a level bed
+(``level_bias_deg`` +- ``level_bias_se_deg``, measured on beds of known tilt:
+docs/tilt_estimator.md), excludes zero: then the sign of the mean tilt is measured, not noise.
+
 Over seeds (:func:`mean_ci`): mean, std and a 95 % confidence interval of the mean from the
 t-distribution (n - 1 degrees of freedom; no interval for n < 2). Which parameter moves tilt
 most (:func:`effects`): for each parameter the range (max - min) of the per-value means of
@@ -20,6 +30,7 @@ from collections import defaultdict
 import numpy as np
 
 DEFAULT_THRESHOLD_DEG = 5.0
+DEFAULT_BLOCK_S = 5.0
 STAT_LABELS = {
     "abs_mean_deg": "mean |tilt| (deg)",
     "mean_deg": "mean tilt (deg)",
@@ -47,10 +58,59 @@ def _f(x) -> float | None:
     return float(x) if x is not None and math.isfinite(x) else None
 
 
-def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG) -> dict:
+def block_mean_se(t_s, v, block_s: float = DEFAULT_BLOCK_S) -> dict:
+    """Standard error of the mean of a correlated series from block means.
+
+    t_s, v: (F,) arrays (NaN where unmeasured). Blocks of ``block_s`` seconds from the first
+    finite sample; a block counts when at least half its frames are measured (the frame
+    interval is the median spacing of the measured frames). Returns n_blocks, block_s,
+    se (std of the block means / sqrt(n_blocks); None for fewer than 2 blocks), ci_low,
+    ci_high (mean of the block means +- t975(n_blocks - 1) se) and block_means.
+    """
+    t, x = _arr(t_s), _arr(v)
+    n = min(len(t), len(x))
+    t, x = t[:n], x[:n]
+    ok = np.isfinite(t) & np.isfinite(x)
+    out = {"n_blocks": 0, "block_s": float(block_s), "se": None, "ci_low": None,
+           "ci_high": None, "block_means": []}
+    if ok.sum() < 2 or not block_s > 0:
+        return out
+    tt, xx = t[ok], x[ok]
+    dt = float(np.median(np.diff(tt))) if len(tt) > 1 else block_s
+    per_block = max(1.0, block_s / dt) if dt > 0 else 1.0
+    k = np.floor((tt - tt[0]) / block_s + 1e-9).astype(np.int64)
+    means = [float(xx[k == b].mean()) for b in np.unique(k)
+             if np.count_nonzero(k == b) >= 0.5 * per_block]
+    out["n_blocks"] = len(means)
+    out["block_means"] = means
+    if len(means) >= 2:
+        m = float(np.mean(means))
+        se = float(np.std(means, ddof=1) / math.sqrt(len(means)))
+        h = t975(len(means) - 1) * se
+        out.update(se=se, ci_low=m - h, ci_high=m + h)
+    return out
+
+
+def beyond_noise(mean_deg, se_deg, n_blocks: int, level_bias_deg: float = 0.0,
+                 level_bias_se_deg: float = 0.0):
+    """Whether a run's mean tilt is outside its noise: 1.0 when the 95 % interval of the mean,
+    corrected by the estimator's bias on a level bed and widened by that bias's own standard
+    error, excludes zero; 0.0 when it does not; None without a standard error."""
+    if mean_deg is None or se_deg is None or n_blocks < 2:
+        return None
+    se = math.hypot(se_deg, level_bias_se_deg)
+    return 1.0 if abs(mean_deg - level_bias_deg) > t975(n_blocks - 1) * se else 0.0
+
+
+def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
+               block_s: float = DEFAULT_BLOCK_S, level_bias_deg: float = 0.0,
+               level_bias_se_deg: float = 0.0) -> dict:
     """Tilt statistics of one run; ``t_s``, ``deg`` (F,) with None / NaN where unmeasured.
 
-    Every value is a float or None (None: no frame with a bed, or never exceeded).
+    Every value is a float or None (None: no frame with a bed, or never exceeded). Beside
+    the statistics above: se_block_deg, n_blocks, block_s, mean_ci_low / mean_ci_high (95 %,
+    from block means) and beyond_noise (see :func:`beyond_noise`; the level-bed bias of the
+    estimator that made ``deg`` is the caller's to hand in).
     """
     t, d = _arr(t_s), _arr(deg)
     n = min(len(t), len(d))
@@ -59,7 +119,8 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG) -> dict:
     out = {"threshold_deg": float(threshold_deg), "n_frames": float(ok.sum()),
            "bed_from_s": None, "mean_deg": None, "abs_mean_deg": None, "std_deg": None,
            "abs_max_deg": None, "frac_beyond": None, "first_exceed_s": None,
-           "exceeded": None}
+           "exceeded": None, "se_block_deg": None, "n_blocks": 0.0, "block_s": float(block_s),
+           "mean_ci_low": None, "mean_ci_high": None, "beyond_noise": None}
     if not ok.any():
         return out
     tb, db = t[ok], d[ok]
@@ -74,6 +135,16 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG) -> dict:
         first_exceed_s=float(tb[np.argmax(beyond)]) if beyond.any() else None,
         exceeded=1.0 if beyond.any() else 0.0,
     )
+    b = block_mean_se(t, d, block_s)
+    if b["se"] is not None:
+        # the interval is centred on the mean of the frames (equal to the block means' mean
+        # when every block is full)
+        h = t975(b["n_blocks"] - 1) * b["se"]
+        out.update(se_block_deg=b["se"], mean_ci_low=out["mean_deg"] - h,
+                   mean_ci_high=out["mean_deg"] + h)
+    out["n_blocks"] = float(b["n_blocks"])
+    out["beyond_noise"] = beyond_noise(out["mean_deg"], out["se_block_deg"], b["n_blocks"],
+                                       level_bias_deg, level_bias_se_deg)
     return out
 
 
@@ -143,5 +214,5 @@ def effects(groups_by_key: dict[str, list[dict]], stat: str = "abs_mean_deg") ->
     return out
 
 
-__all__ = ["DEFAULT_THRESHOLD_DEG", "STAT_LABELS", "tilt_stats", "mean_ci", "group_stats",
-           "effects", "t975"]
+__all__ = ["DEFAULT_THRESHOLD_DEG", "DEFAULT_BLOCK_S", "STAT_LABELS", "tilt_stats",
+           "block_mean_se", "beyond_noise", "mean_ci", "group_stats", "effects", "t975"]
