@@ -1,10 +1,12 @@
-"""Tilt above the noise: block-mean standard errors, and beds built at a known tilt."""
+"""Tilt above the noise: block-mean standard errors, beds built at a known tilt, and the mass
+surface estimator measured on them."""
 
 import math
 
 import numpy as np
 import pytest
 
+from plaiting.analysis.bed_mass_tilt import LEVEL_BIAS_DEG, mass_tilt_frame, summarise_mass_tilt
 from plaiting.analysis.bed_tilt import bed_tilt_frame, fit_line
 from plaiting.analysis.common import TowShape
 from plaiting.analysis.tilt_beds import (
@@ -14,6 +16,7 @@ from plaiting.analysis.tilt_beds import (
     outlet_side,
     shear_bed,
 )
+from plaiting.analysis.tilt_noise import expected_move_deg, format_noise, noise_tests
 from plaiting.analysis.tilt_stats import beyond_noise, block_mean_se, t975, tilt_stats
 from plaiting.geometry import JBoxGeometry
 
@@ -155,3 +158,106 @@ def test_grid_estimator_on_folded_stacks(deg):
     assert np.all(np.isfinite(d))
     assert abs(d.mean() - deg) < 4.0
     assert d.std(ddof=1) < 3.5
+
+
+# --- the mass surface ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("deg,tol_mass,tol_domed", [(-15.0, 2.0, 3.5), (-5.0, 1.5, 1.5),
+                                                    (0.0, 1.0, 1.0), (5.0, 1.5, 1.5),
+                                                    (15.0, 2.0, 3.5)])
+def test_mass_surface_on_folded_stacks(deg, tol_mass, tol_domed):
+    # ten rough stacks of one tilt: measured (docs/tilt_estimator.md) mass bias <= 1.3 deg,
+    # spread <= 1.2; the dome fit reads about 85 % of a 15 degree tilt (bias 2.2-2.5)
+    r = [mass_tilt_frame(*folded_stack(GEOM, TOW, deg, 0.06, seed=s), GEOM, TOW)
+         for s in range(10)]
+    m = np.array([x["deg"] for x in r])
+    d = np.array([x["deg_domed"] for x in r])
+    assert np.all(np.isfinite(m)) and np.all(np.isfinite(d))
+    assert abs(m.mean() - deg) < tol_mass and m.std(ddof=1) < 2.0
+    assert abs(d.mean() - deg) < tol_domed and d.std(ddof=1) < 2.0
+    # a stack laid right to the walls is flat across its width: no dome beyond a centimetre
+    # (one kept off the walls holds less tow in the wall columns, and reads as a dome)
+    flat = [mass_tilt_frame(*folded_stack(GEOM, TOW, deg, 0.06, seed=s, clearance_m=0.0),
+                            GEOM, TOW)["dome_m"] for s in range(10)]
+    assert abs(np.mean(flat)) < 0.01
+
+
+def test_mass_surface_has_less_noise_than_the_grid_on_folded_stacks():
+    grid, mass = [], []
+    for deg in (-15.0, -5.0, 0.0, 5.0, 15.0):
+        for s in range(10):
+            p, a = folded_stack(GEOM, TOW, deg, 0.06, seed=s)
+            grid.append(bed_tilt_frame(p, a, GEOM, TOW)["deg"] - deg)
+            mass.append(mass_tilt_frame(p, a, GEOM, TOW)["deg"] - deg)
+    rms = lambda e: math.sqrt(np.mean(np.square(e)))  # noqa: E731
+    assert rms(mass) < 0.6 * rms(grid)
+
+
+@pytest.mark.parametrize("deg", [-15.0, 5.0, 15.0])
+def test_mass_surface_follows_a_shear(deg):
+    # a level 8 cm stack sheared by deg: the angle moves by deg within 2 degrees on average
+    # (measured: within 0.9), each stack within 4
+    err = []
+    for s in range(6):
+        p, a = folded_stack(GEOM, TOW, 0.0, 0.08, seed=s)
+        d0 = mass_tilt_frame(p, a, GEOM, TOW)["deg"]
+        d1 = mass_tilt_frame(*shear_bed(p, a, GEOM, deg), GEOM, TOW)["deg"]
+        err.append(d1 - d0 - expected_move_deg(d0, deg))
+    assert abs(np.mean(err)) < 2.0 and np.max(np.abs(err)) < 4.0
+
+
+def test_mass_surface_ignores_a_strand_and_needs_a_bed():
+    seg = TOW.segment_length_m
+    sy = np.arange(0.0, 0.4, seg)
+    strand = np.stack([GEOM.a + 0.05 + 0.2 * sy, sy], axis=1)
+    r = mass_tilt_frame(strand, np.full(len(sy), math.atan2(1.0, 0.2)), GEOM, TOW)
+    assert math.isnan(r["deg"]) and math.isnan(r["deg_domed"])
+    p, a = folded_stack(GEOM, TOW, 5.0, 0.07, seed=4)
+    plain = mass_tilt_frame(p, a, GEOM, TOW)["deg"]
+    x0 = GEOM.a + 0.7 * GEOM.width_m
+    up = np.arange(0.08, 0.4, seg)
+    with_strand = mass_tilt_frame(np.vstack([p, np.stack([np.full_like(up, x0), up], 1)]),
+                                  np.concatenate([a, np.full(len(up), math.pi / 2)]), GEOM, TOW)
+    assert with_strand["deg"] == pytest.approx(plain, abs=0.5)
+
+
+def test_column_weights_follow_the_gap_at_the_wall():
+    # a stack with the tow gone from the first 1.5 cm at the inner wall: that column counts
+    # for little, and the fitted tilt stays that of the rest of the bed
+    p, a = folded_stack(GEOM, TOW, 8.0, 0.07, seed=5)
+    keep = p[:, 0] > GEOM.a + 0.015
+    r = mass_tilt_frame(p[keep], a[keep], GEOM, TOW)
+    assert r["weight"][0] < 0.5 and np.all(r["weight"][2:6] > 0.8)
+    assert r["deg"] == pytest.approx(8.0, abs=2.5)
+
+
+def test_summarise_mass_tilt_steady_statistics():
+    t = 0.5 * np.arange(60)
+    grid = np.where(np.arange(60) % 2, -5.0, -7.0)
+    mass = np.full(60, 2.0)
+    mass[:20] = np.nan
+    s = summarise_mass_tilt(t, grid, mass, mass + 1.0, np.full(60, 0.07), np.full(60, 0.03),
+                            fill_end_s=10.0)
+    st = s["steady"]
+    assert st["from_s"] == 10.0
+    assert st["grid"]["n_frames"] == 40 and st["grid"]["mean_deg"] == pytest.approx(-6.0)
+    assert st["mass"]["mean_deg"] == pytest.approx(2.0) and st["mass"]["beyond_noise"] == 1.0
+    assert st["mass_domed"]["mean_deg"] == pytest.approx(3.0)
+    assert st["grid"]["level_bias_deg"] == LEVEL_BIAS_DEG["grid"][0]
+    assert s["mass_deg_mean"] == pytest.approx(2.0) and s["dome_mean_m"] == pytest.approx(0.03)
+    assert len(s["mass_deg_series"]) == 60 and s["mass_deg_series"][0] is None
+
+
+def test_noise_tests_on_stacks():
+    frames = [folded_stack(GEOM, TOW, 0.0, 0.09, seed=s) for s in range(3)]
+    res = noise_tests(frames, GEOM, TOW, angles_deg=(-10.0, 0.0, 10.0), move_m=0.003,
+                      lift_m=0.0, cut_height_m=0.05, margin_m=0.005)
+    assert res["n_frames"] == 3
+    for name in ("grid", "mass", "mass_domed"):
+        r = res[name]
+        assert r["move"]["n"] == 3
+        assert r["shear"]["0"]["mean"] == pytest.approx(0.0, abs=1e-9)
+        assert r["cut"]["10"]["n"] >= 1
+    # the mass surface on a flat cut: within 2 degrees of the plane
+    assert abs(res["mass"]["cut"]["10"]["mean"]) < 2.0
+    assert "[mass]" in format_noise(res)

@@ -4,7 +4,10 @@
 pass over its frames and returns a JSON-ready dict with one object per analyser:
 
     bed_tilt           tilt of the outlet bed per frame (deg; + when the outer wall side is
-                       higher): deg_mean, deg_std, deg_slope_per_s, deg_series_t, deg_series
+                       higher): deg_mean, deg_std, deg_slope_per_s, deg_series_t, deg_series;
+                       the mass surface's (bed_mass_tilt.py) mass_deg_*, mass_deg_domed_*,
+                       dome_*; steady: each estimator's statistics after the fill with the
+                       block standard error and beyond_noise (tilt_stats.py)
     inner_gap          gap along the inner wall: fraction_of_bend, fraction_of_outlet, max_m
                        (largest clearance), max_m_mean, longest_m_mean, series
     scrumple           fold length on the inlet bed per arm sweep: length_m, fold_counts, ...
@@ -43,6 +46,7 @@ import numpy as np
 
 from plaiting.geometry import AS_BUILT, JBoxGeometry
 
+from .bed_mass_tilt import mass_tilt_frame, summarise_mass_tilt
 from .bed_order import (
     LiftTracker,
     bed_depths,
@@ -205,6 +209,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     hw = max(1, int(round(crimp / (2 * tow.segment_length_m)))) if math.isfinite(crimp) else 2
 
     tilt = {"t": np.full(nf, np.nan), "deg": np.full(nf, np.nan), "h": np.full(nf, np.nan)}
+    mass = {k: np.full(nf, np.nan) for k in ("deg", "domed", "h", "dome")}  # bed_mass_tilt
     gap = {k: np.full(nf, np.nan) for k in ("fb", "fo", "mx", "lg")}
     edges = centreline_edges(geom, default_ds_m(geom, tow))
     mass_sum = np.zeros(len(edges) - 1)
@@ -244,6 +249,10 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
             t0 = time.perf_counter()
             bt = bed_tilt_frame(pos, ang, geom, tow)
             tilt["deg"][k], tilt["h"][k] = bt["deg"], bt["height_m"]
+            if "bed_tilt" in want:
+                mt = mass_tilt_frame(pos, ang, geom, tow)
+                mass["deg"][k], mass["domed"][k] = mt["deg"], mt["deg_domed"]
+                mass["h"][k], mass["dome"][k] = mt["height_m"], mt["dome_m"]
             cost["bed_tilt"] += time.perf_counter() - t0
         if "inner_gap" in want and len(ids):
             t0 = time.perf_counter()
@@ -322,6 +331,9 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     if "bed_tilt" in want:
         out["bed_tilt"] = summarise_bed_tilt(tilt["t"], tilt["deg"], tilt["h"],
                                              fill_end_s(f, pulled))
+        out["bed_tilt"].update(summarise_mass_tilt(tilt["t"], tilt["deg"], mass["deg"],
+                                                   mass["domed"], mass["h"], mass["dome"],
+                                                   fill_end_s(f, pulled)))
     if "inner_gap" in want:
         out["inner_gap"] = summarise_inner_gap(tilt["t"], gap["fb"], gap["fo"], gap["mx"],
                                                gap["lg"])
