@@ -372,6 +372,36 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_tilt_noise(args) -> int:
+    from plaiting.analysis.common import TowShape
+    from plaiting.analysis.process import fill_end_s
+    from plaiting.analysis.tilt_noise import format_noise, noise_tests, steady_frames
+    from plaiting.geometry import JBoxGeometry
+
+    if args.every < 1:
+        raise InputError(f"--every {args.every}", "--every", "give a whole number >= 1")
+    with open_run(args.run) as f:
+        if "geometry" not in f or "tow" not in f or "frames" not in f:
+            raise InputError("not a J-box run with frames", args.run, "give a jbox run file")
+        geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
+        tow = TowShape.from_attrs(f["tow"].attrs)
+        pulled = f["tow"]["pulled_time_s"][:] if "pulled_time_s" in f["tow"] else []
+        start = args.from_s if args.from_s is not None else fill_end_s(f, pulled)
+        if start is None:
+            raise InputError("the box never filled", args.run, "give --from-s S")
+        frames = ((p, a) for _, p, a in steady_frames(f, start, args.every))
+        res = noise_tests(frames, geom, tow)
+    res["from_s"] = start
+    if args.json:
+        from plaiting.jsonsafe import json_safe
+
+        print(json.dumps(json_safe(res, finite=False), indent=2))
+    else:
+        print(f"frames from t = {start:.1f} s, every {args.every}")
+        print(format_noise(res))
+    return 0
+
+
 def cmd_keys(args) -> int:
     from plaiting.scenario import SECTIONS
     from plaiting.scenario_keys import markdown, text_table
@@ -511,6 +541,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="file to write (default: the run file's name with .vtkhdf)")
     e.add_argument("--force", action="store_true", help="overwrite an existing output")
     e.set_defaults(func=cmd_export)
+
+    tn = sub.add_parser("tilt-noise", help="noise floor and bias of the bed tilt estimators",
+                        description=(
+                            "Noise floor and bias of the bed tilt estimators (grid, mass, "
+                            "mass_domed) on beds of known tilt built from the run's own "
+                            "frames after the fill: moved by 7 mm, lifted and sheared by "
+                            "known angles, lifted and cut flat at known angles "
+                            "(docs/tilt_estimator.md). The run file is only read."))
+    tn.add_argument("run", help="run file (RUN.h5)")
+    tn.add_argument("--from-s", type=float, default=None, metavar="S",
+                    help="first frame time (default: the end of the fill)")
+    tn.add_argument("--every", type=int, default=1, metavar="N", help="every N-th frame")
+    tn.add_argument("--json", action="store_true", help="print JSON")
+    tn.set_defaults(func=cmd_tilt_noise)
 
     k = sub.add_parser("keys", help="every scenario key with unit, default, range, meaning",
                        description="Every scenario key with its unit, default, allowed range "
