@@ -80,8 +80,12 @@ def test_tilt_stats_carries_the_block_error():
     assert s["n_blocks"] == 4.0 and s["se_block_deg"] == pytest.approx(0.0)
     assert s["beyond_noise"] == 1.0
     assert s["mean_ci_low"] == pytest.approx(-6.0)
+    # alternating frames: lag-1 correlation -1, and 2 s means (4 frames) all -6
+    assert s["lag1"] == pytest.approx(-1.0, abs=0.03)
+    assert s["block_std_2s_deg"] == pytest.approx(0.0)
     empty = tilt_stats(t, [None] * 40)
     assert empty["se_block_deg"] is None and empty["beyond_noise"] is None
+    assert empty["lag1"] is None
 
 
 # --- beds of known tilt --------------------------------------------------------------------

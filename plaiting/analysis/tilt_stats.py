@@ -109,8 +109,10 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
 
     Every value is a float or None (None: no frame with a bed, or never exceeded). Beside
     the statistics above: se_block_deg, n_blocks, block_s, mean_ci_low / mean_ci_high (95 %,
-    from block means) and beyond_noise (see :func:`beyond_noise`; the level-bed bias of the
-    estimator that made ``deg`` is the caller's to hand in).
+    from block means), beyond_noise (see :func:`beyond_noise`; the level-bed bias of the
+    estimator that made ``deg`` is the caller's to hand in), lag1 (the correlation of
+    consecutive measured frames) and block_std_2s_deg (the std of 2 s means: the spread a
+    2 s time window leaves).
     """
     t, d = _arr(t_s), _arr(deg)
     n = min(len(t), len(d))
@@ -120,7 +122,8 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
            "bed_from_s": None, "mean_deg": None, "abs_mean_deg": None, "std_deg": None,
            "abs_max_deg": None, "frac_beyond": None, "first_exceed_s": None,
            "exceeded": None, "se_block_deg": None, "n_blocks": 0.0, "block_s": float(block_s),
-           "mean_ci_low": None, "mean_ci_high": None, "beyond_noise": None}
+           "mean_ci_low": None, "mean_ci_high": None, "beyond_noise": None, "lag1": None,
+           "block_std_2s_deg": None}
     if not ok.any():
         return out
     tb, db = t[ok], d[ok]
@@ -143,6 +146,12 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
         out.update(se_block_deg=b["se"], mean_ci_low=out["mean_deg"] - h,
                    mean_ci_high=out["mean_deg"] + h)
     out["n_blocks"] = float(b["n_blocks"])
+    if len(db) > 2 and db.std() > 0:
+        x = db - db.mean()
+        out["lag1"] = float(np.sum(x[:-1] * x[1:]) / np.sum(x * x))
+    w2 = block_mean_se(t, d, 2.0)["block_means"]
+    if len(w2) > 1:
+        out["block_std_2s_deg"] = float(np.std(w2, ddof=1))
     out["beyond_noise"] = beyond_noise(out["mean_deg"], out["se_block_deg"], b["n_blocks"],
                                        level_bias_deg, level_bias_se_deg)
     return out
