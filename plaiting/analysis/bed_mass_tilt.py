@@ -28,10 +28,10 @@ choice by a sum, so a small move of the tow makes a small change of the angle:
 - the line y = y0 + k x is fitted by least squares with the weights w_i.
 
 The tilt is atan(k) in degrees, + when the outer wall (x = b) side is higher, as the grid
-estimator's. A steady bed is not a plane but a dome, lower at both walls (the walls hold
-its tow back), and the column at the inner wall is often in the gap there: a straight line
-through a dome with one end column missing leans towards the missing side, so a line fit's
-angle then follows which columns are measured as much as the tilt. The same columns are
+estimator's. A steady bed is not a plane but a dome, lower at both walls, and the column
+at the inner wall is often in the gap there: a straight line through a dome with one end
+column missing leans towards the missing side, so a line fit's angle then follows which
+columns are measured as much as the tilt. The same columns are
 therefore also fitted with a dome term, y = y0 + k (x - x_mid) + c (x - x_mid)^2 (weighted as
 above, 4 columns at least): ``deg_domed`` = atan(k) is the tilt of the bed's mid-line through
 the duct centre, ``dome_m`` = -c (w / 2)^2 how far the walls stand below the centre.
@@ -39,8 +39,8 @@ the duct centre, ``dome_m`` = -c (w / 2)^2 how far the walls stand below the cen
 No angle (NaN) when fewer than 3 columns count, or when the bed at the reference depth is
 looser than half phi_ref (an outlet holding only the strand, or a bed under one cell).
 Its bias and noise, measured on beds of known tilt, are in docs/tilt_estimator.md (made by
-``jbox tilt-noise``): far less noise than the grid estimator, and a bias within about a
-degree at tilts up to 10 degrees.
+``jbox tilt-noise``): a third or less of the grid estimator's noise; within a degree of the
+truth on level and 5 degree beds, and reading 80-100 % of larger tilts.
 """
 
 from __future__ import annotations
