@@ -15,7 +15,6 @@ import re
 import textwrap
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 
@@ -64,10 +63,10 @@ def sweep_dir(tmp_path_factory):
     (d / "s.toml").write_text(textwrap.dedent(SWEEP))
     plan = load_sweep(d / "s.toml")
     out = d / "out"
-    out.mkdir()
-    _write_plan(out, plan)
-    rows = [run_one(str(plan.base), spec, str(out), plan.sweep.analyses, False)
-            for spec in plan.runs]
+    (out / "ledger").mkdir(parents=True)
+    _write_plan(out, plan, out / "ledger")
+    rows = [run_one(str(plan.base), spec, str(out), plan.sweep.analyses, "run",
+                    str(out / "ledger")) for spec in plan.runs]
     write_summary(out, rows)
     return plan, out
 
@@ -151,17 +150,18 @@ def test_sweep_report_null_then_synthetic_tilt(sweep_dir, tmp_path):
     _images_resolve(idx)
     assert "No complete run formed an outlet bed" in idx.read_text()
 
-    # synthetic tilt: period 1.5 tilts 2 deg more than 2.0; seeds add 0, 0.5, 1 deg
+    # synthetic tilt: period 1.5 tilts 2 deg more than 2.0; seeds add 0, 0.5, 1 deg (put
+    # in the ledger entries, which the report reads)
     t = np.linspace(0.0, 10.0, 41)
     for spec in plan.runs:
         base = 6.0 if spec.params["emitter.period_s"] == 1.5 else 4.0
         deg = base + 0.5 * (spec.seed - 1) + np.sin(t)
         deg[:4] = np.nan
-        with h5py.File(out / f"{spec.name}.h5", "a") as f:
-            g = f["analysis/bed_tilt"]
-            for k, v in (("deg_series_t", t), ("deg_series", deg)):
-                del g[k]
-                g.create_dataset(k, data=v)
+        p = out / "ledger" / f"{spec.name}.json"
+        e = json.loads(p.read_text())
+        e["series"]["bed_tilt"].update(t_s=t.tolist(), deg=[None if np.isnan(x) else x
+                                                            for x in deg])
+        p.write_text(json.dumps(e))
     info = write_report([str(out)], str(tmp_path / "s1"), threshold_deg=5.0)
     idx = Path(info["index"])
     srcs = _images_resolve(idx)

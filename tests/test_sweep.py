@@ -146,12 +146,18 @@ def test_summary_matches_run_files(swept):
             assert f.attrs["status"] == r["status"]
             assert int(f.attrs["seed"]) == spec.seed
             assert math.isclose(float(f.attrs["wall_s"]), r["wall_s"])
+            assert "analysis" not in f  # a sweep only reads its run files
+            entry = out / "ledger" / f"{spec.name}.json"
             if r["status"] == "complete":
                 assert r["run.steps"] == f.attrs["steps"] == 625  # 0.5 s / 0.8 ms
-                stored = json.loads(f["analysis/metrics_json"][()])
-                assert r["mass_balance.emitted_m"] == stored["mass_balance"]["emitted_m"]
-                assert r["bed_tilt.n_frames_used"] == stored["bed_tilt"]["n_frames_used"]
-                assert "deg_series" in f["analysis/bed_tilt"]
+                stored = json.loads(entry.read_text())
+                assert r["mass_balance.emitted_m"] == stored["metrics"]["mass_balance"][
+                    "emitted_m"]
+                assert r["bed_tilt.n_frames_used"] == stored["metrics"]["bed_tilt"][
+                    "n_frames_used"]
+                assert len(stored["series"]["bed_tilt"]["deg"]) == f["frames/time_s"].shape[0]
+            else:  # a failed run has no entry
+                assert not entry.exists()
     # no list-valued metric leaks into the table
     assert not any(isinstance(v, list) for r in rows for v in r.values())
     with open(out / SUMMARY_CSV) as fh:
@@ -173,21 +179,24 @@ def test_failing_run_recorded_others_complete(swept):
 def test_rerun_skips_complete_and_redoes_failed(swept):
     plan, res, mtimes = swept
     out = res.out_dir
-    # a complete run's file removed and another's left half-written: both are redone
+    # a complete run's file removed: its ledger entry stands for it, so it is skipped; another
+    # left half-written and its entry gone: redone; the failed ones (no entry): redone
     gone, cut = plan.runs[0].name + ".h5", plan.runs[2].name + ".h5"
     (out / gone).unlink()
     with h5py.File(out / cut, "a") as f:
         f.attrs["status"] = "interrupted"
+    (out / "ledger" / (plan.runs[2].name + ".json")).unlink()
     mtimes[cut] = (out / cut).stat().st_mtime_ns
     res2 = run_sweep(plan, out, workers=2, progress=False)
-    assert res2.n_skipped == 2 and res2.n_run == 4 and res2.n_failed == 2
+    assert res2.n_skipped == 3 and res2.n_run == 3 and res2.n_failed == 2
     after = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
     for r in res2.rows:
-        if r["param.solver.iterations"] == 10 and r["file"] not in (gone, cut):
-            assert r["skipped"] and after[r["file"]] == mtimes[r["file"]]
+        if r["param.solver.iterations"] == 10 and r["file"] != cut:
+            assert r["skipped"] and r["source"] == "ledger"
+            assert r["file"] == gone or after[r["file"]] == mtimes[r["file"]]
         else:
             assert not r["skipped"] and after[r["file"]] != mtimes.get(r["file"])
-    assert (out / gone).exists() and len(read_summary(out)) == 6
+    assert not (out / gone).exists() and len(read_summary(out)) == 6
     assert {r["name"]: r["status"] for r in read_summary(out)}[plan.runs[2].name] == "complete"
 
 

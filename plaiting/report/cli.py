@@ -2,7 +2,8 @@
 
 :func:`write_report` picks the kind from its inputs: one run file (a run page, see
 :mod:`plaiting.report.run_pages`), several run files (a comparison page and one page per
-run), or one sweep folder with a summary table (:mod:`plaiting.report.sweep_pages`).
+run), or one sweep folder: a results ledger, a sweep folder with a ledger, or an older one with
+only a summary table (:mod:`plaiting.report.sweep_pages`).
 ``plaiting.cli.build_parser`` calls :func:`add_report_parser` with its subparsers object.
 Bad input raises :class:`~plaiting.errors.InputError` (exit 2, one line) before anything is
 written.
@@ -16,22 +17,26 @@ from plaiting.analysis.tilt_stats import DEFAULT_THRESHOLD_DEG
 from plaiting.errors import InputError
 from plaiting.outputs import check_new_output
 from plaiting.report.run_pages import check_run_file, write_run_report, write_runs_report
+from plaiting.sweep.ledger import find_ledger
 from plaiting.sweep.runner import SUMMARY_CSV, SUMMARY_PARQUET
 
 REPORT_DESCRIPTION = """\
 Write a self-contained HTML report (OUT/index.html) with PNG figures and the numbers behind
 them (OUT/report.json). One run file: box snapshots coloured by lay time, bed tilt and inner
 gap against time, bulk density along the centreline, residence-time distribution, layer-order
-offsets. A sweep folder (with summary.parquet or summary.csv): tilt statistics per parameter
-value (mean |tilt|, spread, fraction of time beyond --threshold, time to first exceedance)
-with 95 % t-intervals over seeds, and which parameter moves tilt most. Several run files: a
-comparison table and one page per run. Bed tilt is in degrees, positive when the outer-wall
-side of the outlet bed is higher."""
+offsets. A sweep's results ledger (results/<sweep>, or a sweep folder, which names its
+ledger; no run file is read), or an older sweep folder with only summary.csv: tilt statistics
+per parameter value (mean |tilt|, spread, fraction of time beyond --threshold, time to first
+exceedance) with 95 % t-intervals over seeds, and which parameter moves tilt most. Several
+run files: a comparison table and one page per run. Bed tilt is in degrees, positive when the
+outer-wall side of the outlet bed is higher."""
 
 
 def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
-                 times: list[float] | None = None, force: bool = False) -> dict:
-    """Write OUT/index.html (+ PNGs, report.json) for run files or one sweep folder."""
+                 times: list[float] | None = None, force: bool = False,
+                 include_stale: bool = False) -> dict:
+    """Write OUT/index.html (+ PNGs, report.json) for run files or one sweep folder (a
+    results ledger, or a sweep folder: its ledger when it has one)."""
     paths = [Path(p) for p in inputs]
     for p in paths:
         if not p.exists():
@@ -41,9 +46,12 @@ def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAU
     if dirs and len(paths) > 1:
         raise InputError("a sweep folder must be the only input", str(dirs[0]),
                          "report one sweep folder at a time, or give run files")
-    if dirs and not ((dirs[0] / SUMMARY_PARQUET).exists() or (dirs[0] / SUMMARY_CSV).exists()):
-        raise InputError("folder has no sweep summary", str(dirs[0]),
-                         "give a folder written by 'jbox sweep' (with summary.csv)")
+    ledger = find_ledger(dirs[0]) if dirs else None
+    if dirs and ledger is None and not ((dirs[0] / SUMMARY_PARQUET).exists()
+                                        or (dirs[0] / SUMMARY_CSV).exists()):
+        raise InputError("folder has no sweep ledger and no sweep summary", str(dirs[0]),
+                         "give a results ledger (results/<sweep>) or a folder written by "
+                         "'jbox sweep'")
     out = Path(output)
     if (out / "index.html").exists() and not force:
         raise InputError("report exists", f"-o {output}", "choose another folder or add --force")
@@ -55,7 +63,8 @@ def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAU
     if dirs:
         from plaiting.report.sweep_pages import write_sweep_report
 
-        return write_sweep_report(dirs[0], out, threshold_deg)
+        return write_sweep_report(dirs[0], out, threshold_deg, ledger=ledger,
+                                  include_stale=include_stale)
     if len(paths) == 1:
         return write_run_report(paths[0], out, threshold_deg, times)
     return write_runs_report(paths, out, threshold_deg, times)
@@ -66,7 +75,8 @@ def cmd_report(args) -> int:
         raise InputError("threshold must be positive", f"--threshold {args.threshold}",
                          "give a tilt in degrees, e.g. 5")
     info = write_report(args.inputs, args.output, threshold_deg=args.threshold,
-                        times=args.times, force=args.force)
+                        times=args.times, force=args.force,
+                        include_stale=args.include_stale)
     if not args.quiet:
         print(f"{info['kind']} report: {info['n_figures']} figures -> {info['index']}")
         for line in info.get("summary", [])[:6]:
@@ -87,6 +97,9 @@ def add_report_parser(sub) -> None:
     r.add_argument("--times", type=float, nargs="+", metavar="S",
                    help="snapshot times in s (default: four spread over the run)")
     r.add_argument("--force", action="store_true", help="overwrite an existing report")
+    r.add_argument("--include-stale", action="store_true",
+                   help="sweep: count ledger entries made by code with another trajectory "
+                        "fingerprint in the statistics (default: list them, leave them out)")
     r.add_argument("--quiet", action="store_true", help="no summary")
     r.set_defaults(func=cmd_report)
 

@@ -1,25 +1,24 @@
 """The sweep report: tilt statistics per parameter value, with 95 % intervals over seeds.
 
-Reads a sweep folder (summary table + run files, see :mod:`plaiting.sweep.runner`), takes each
-complete run's bed-tilt series from its run file (``/analysis/bed_tilt``; analysed now when
-absent) and computes the statistics of :mod:`plaiting.analysis.tilt_stats` at the report's
-threshold. Figures: per parameter, the statistics against its value (marginal over the other
-parameters: every run with that value, whatever the others are), the tilt series of every run
-grouped by parameter combination, a map of mean |tilt| over two parameters (when there are
-two), and the effect of each parameter (range of its per-value means). Runs that failed or
-never formed an outlet bed are listed, not silently dropped.
+Reads the sweep's results ledger (no run file needed) or, for a sweep folder written before
+the ledger, its summary table and run files (:mod:`plaiting.report.sweep_sources`), and
+computes the statistics of :mod:`plaiting.analysis.tilt_stats` at the report's threshold from
+each complete run's bed-tilt series. Figures: per parameter, the statistics against its value
+(marginal over the other parameters: every run with that value, whatever the others are), the
+tilt series of every run grouped by parameter combination, a map of mean |tilt| over two
+parameters (when there are two), and the effect of each parameter (range of its per-value
+means). Runs that failed, never formed an outlet bed, are stale or missing are listed, not
+silently dropped.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from plaiting.analysis.run_metrics import analyse_run
-from plaiting.analysis.tilt_stats import STAT_LABELS, effects, group_stats, mean_ci, tilt_stats
+from plaiting.analysis.tilt_stats import STAT_LABELS, effects, group_stats, mean_ci
 from plaiting.report.html import (
     fmt,
     img,
@@ -31,54 +30,20 @@ from plaiting.report.html import (
     write_json,
 )
 from plaiting.report.page_head import DEFINITIONS
+from plaiting.report.sweep_sources import runs_from_folder, runs_from_ledger
 from plaiting.sweep.plan import safe_name
-from plaiting.sweep.runner import SWEEP_JSON, read_summary
 
 PANEL_STATS = ("abs_mean_deg", "std_deg", "frac_beyond", "first_exceed_s")
 MAX_SERIES_PANELS = 16
 
 
-def _num(v):
-    if isinstance(v, str):
-        try:
-            return float(v)
-        except ValueError:
-            return v
-    return v
-
-
-def _tilt_series(path: Path) -> tuple[list, list, str | None]:
-    """(t, deg, reason) of a run file's bed tilt: stored analysis, else analysed now."""
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            g = f.get("analysis/bed_tilt")
-            if g is not None and "deg_series_t" in g and "deg_series" in g:
-                return g["deg_series_t"][:].tolist(), g["deg_series"][:].tolist(), None
-    except OSError as exc:
-        return [], [], f"unreadable run file ({exc})"
-    bt = analyse_run(path, ["bed_tilt"]).get("bed_tilt", {})
-    return bt.get("deg_series_t") or [], bt.get("deg_series") or [], bt.get("reason")
-
-
-def load_runs(d: Path, threshold: float) -> tuple[list[dict], list[str], dict]:
-    """Every row of the summary, with params, and tilt stats for the complete runs."""
-    rows = read_summary(d)
-    info = json.loads((d / SWEEP_JSON).read_text()) if (d / SWEEP_JSON).exists() else {}
-    keys = info.get("parameters") or [c[len("param."):] for c in (rows[0] if rows else {})
-                                      if c.startswith("param.")]
-    runs = []
-    for r in rows:
-        params = {k: _num(r.get(f"param.{k}")) for k in keys}
-        run = {"name": r.get("name"), "seed": _num(r.get("seed")), "status": r.get("status"),
-               "error": r.get("error") or "", "wall_s": _num(r.get("wall_s")),
-               "params": params, "t": [], "deg": [], "tilt": tilt_stats([], [], threshold)}
-        if run["status"] == "complete":
-            t, deg, reason = _tilt_series(d / str(r.get("file")))
-            run.update(t=t, deg=deg, tilt=tilt_stats(t, deg, threshold), reason=reason)
-        runs.append(run)
-    return runs, keys, info
+def load_runs(d: Path, threshold: float, *, ledger: Path | None = None,
+              include_stale: bool = False) -> tuple[list[dict], list[str], dict, list[str]]:
+    """(runs, parameter keys, plan info, notes): from ``ledger`` when given, else from the
+    sweep folder ``d`` (summary table + run files); see :mod:`plaiting.report.sweep_sources`."""
+    if ledger is not None:
+        return runs_from_ledger(ledger, threshold, include_stale)
+    return runs_from_folder(d, threshold)
 
 
 def sweep_header(d: Path, info: dict, runs: list[dict]) -> list[tuple[str, str]]:
@@ -96,6 +61,9 @@ def sweep_header(d: Path, info: dict, runs: list[dict]) -> list[tuple[str, str]]
     except tomllib.TOMLDecodeError:
         pass
     rows = [("sweep folder", str(d))]
+    if info.get("ledger"):
+        rows.append(("results ledger", f"{info['ledger']} (trajectory fingerprint of this "
+                     f"code: {info.get('fingerprint', '?')})"))
     if info.get("sweep_file"):
         rows.append(("sweep file", str(info["sweep_file"])))
     if info.get("base"):
@@ -250,14 +218,18 @@ def _ci_text(s: dict, digits: int = 3, pct: bool = False) -> str:
     return f"{k * s['mean']:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
 
 
-def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
-    runs, keys, info = load_runs(d, threshold)
+def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | None = None,
+                       include_stale: bool = False) -> dict:
+    """The sweep page of folder ``d`` (a sweep folder or a ledger) into ``out``; the runs come
+    from ``ledger`` when given (no run file read), else from ``d``'s summary and run files."""
+    runs, keys, info, source_notes = load_runs(d, threshold, ledger=ledger,
+                                               include_stale=include_stale)
     done = [r for r in runs if r["status"] == "complete"]
     failed = [r for r in runs if r["status"] != "complete"]
     with_bed = [r for r in done if r["tilt"]["mean_deg"] is not None]
     groups = {k: group_stats(done, k) for k in keys}
     eff = {s: effects(groups, s) for s in ("abs_mean_deg", "frac_beyond")}
-    figs, sections, notes = [], [], []
+    figs, sections, notes = [], [], list(source_notes)
     wall = sum(r["wall_s"] for r in runs if isinstance(r["wall_s"], float)
                and math.isfinite(r["wall_s"]))
 
@@ -313,8 +285,8 @@ def write_sweep_report(d: Path, out: Path, threshold: float) -> dict:
                      "tilt statistics): " + ", ".join(r["name"] for r in done
                                                       if r["tilt"]["mean_deg"] is None))
     if failed:
-        notes.append(f"{len(failed)} runs not complete (failed, interrupted or not run yet): "
-                     "see the table at the end.")
+        notes.append(f"{len(failed)} runs not complete (failed, interrupted, not run yet, "
+                     "stale or from another scenario): see the table at the end.")
     if with_bed and any(g["first_exceed_s"]["n"] < g["n_with_bed"] for gs in groups.values()
                         for g in gs):
         notes.append("Time to first exceedance is averaged over the runs that exceeded the "

@@ -15,12 +15,18 @@ A sweep file is TOML with one ``[sweep]`` table::
     [sweep.set]                  # fixed overrides applied to every run (optional)
     "run.sim_time_s" = 60.0
 
+``ledger`` (optional, relative to the sweep file) names the results ledger, the folder of one
+small entry per finished run meant to be committed (:mod:`plaiting.sweep.ledger`); without it
+the ledger is ``OUT/ledger``.
+
 Validation happens in two stages, both before any run starts: the sweep table itself
 (pydantic, unknown keys rejected with the nearest valid name), then every run's scenario
 (base + ``[sweep.set]`` + its parameter values + ``run.seed``) through
 :func:`plaiting.scenario.load` and :func:`plaiting.model.compile_model`, so a value out of
 range or an unstable step is one :class:`~plaiting.errors.InputError` naming the sweep file,
-the parameter and its value. ``mass_balance``, ``stability`` and ``run`` are always collected.
+the parameter and its value. Each run's validated scenario, as its run file will store it,
+gives the run's ``scenario_sha256``: what the ledger matches runs by. ``mass_balance``,
+``stability`` and ``run`` are always collected.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import hashlib
 import itertools
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -60,6 +66,8 @@ class SweepDef(BaseModel):
                                 description="process analysers collected per run")
     set: dict[str, Any] = Field(default_factory=dict, description="fixed overrides for "
                                 "every run, 'section.key' -> value")
+    ledger: str | None = Field(None, description="results ledger folder, relative to the "
+                               "sweep file (default: OUT/ledger)")
 
     @field_validator("seeds")
     @classmethod
@@ -100,6 +108,7 @@ class RunSpec:
     seed: int
     overrides: tuple[str, ...]
     name: str  # file stem, safe on every file system
+    scenario_sha256: str = ""  # of its validated scenario's text ('' until validated)
 
 
 @dataclass
@@ -115,6 +124,11 @@ class SweepPlan:
     @property
     def param_keys(self) -> list[str]:
         return list(self.sweep.parameters)
+
+    @property
+    def ledger(self) -> Path | None:
+        """The ledger folder the sweep file names (None: the default, ``OUT/ledger``)."""
+        return (self.path.parent / self.sweep.ledger).resolve() if self.sweep.ledger else None
 
 
 def _toml_literal(v: Any) -> str:
@@ -249,9 +263,18 @@ def load_sweep(path: str | Path, validate_runs: bool = True) -> SweepPlan:
         seen[name] = len(plan.runs)
         plan.runs.append(RunSpec(len(plan.runs), combo, seed, ov, name))
     if validate_runs:
-        for spec in plan.runs:
-            validate_run(plan, spec)
+        plan.runs = [replace(spec, scenario_sha256=planned_digest(validate_run(plan, spec)))
+                     for spec in plan.runs]
     return plan
+
+
+def planned_digest(model) -> str:
+    """SHA-256 of the scenario text a run of ``model`` stores (its run file's
+    ``scenario_toml``)."""
+    from plaiting.scenario import to_toml
+    from plaiting.sweep.entry import scenario_digest
+
+    return scenario_digest(to_toml(model.scenario))
 
 
 def validate_run(plan: SweepPlan, spec: RunSpec):
@@ -272,4 +295,5 @@ def validate_run(plan: SweepPlan, spec: RunSpec):
 
 
 __all__ = ["SweepDef", "RunSpec", "SweepPlan", "load_sweep", "validate_run", "run_name",
+           "planned_digest",
            "ALWAYS", "DEFAULT_ANALYSES"]

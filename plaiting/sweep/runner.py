@@ -1,33 +1,37 @@
-"""Parameter sweeps over seeds on Dask: one run file per run, one summary table per sweep.
+"""Parameter sweeps over seeds on Dask: one run file per run, one ledger entry per finished run.
 
-``run_sweep(plan, out_dir)`` takes a validated :class:`~plaiting.sweep.plan.SweepPlan` and
-runs every run that has no complete file yet, each in its own worker process (a
-``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` by default, or an existing
-scheduler given by address; workers must see ``out_dir`` and the base scenario at the same
-paths). A worker loads and compiles its scenario, calls :func:`plaiting.run_loop.execute`
-(signal handlers are only installed in a main thread, so a worker thread is safe), analyses
-the file and stores the analysis in it (``/analysis``, see :mod:`plaiting.analysis.process`).
+``run_sweep(plan, out_dir)`` takes a validated :class:`~plaiting.sweep.plan.SweepPlan`, asks
+the results ledger (:mod:`plaiting.sweep.ledger`) what it already holds, and runs the rest,
+each in its own worker process (a ``LocalCluster(n_workers, threads_per_worker=1,
+processes=True)`` by default, or an existing scheduler given by address; workers must see
+``out_dir``, the ledger and the base scenario at the same paths). A worker loads and compiles
+its scenario, calls :func:`plaiting.run_loop.execute` (signal handlers are only installed in a
+main thread, so a worker thread is safe), analyses the file
+(:func:`plaiting.analysis.run_metrics.analyse_run`; the run file is only read) and writes the
+run's ledger entry (:mod:`plaiting.sweep.entry`).
 
 Output folder::
 
     DIR/<name>.h5        one run file per run, <name> from the parameters and seed
-    DIR/summary.csv      one row per run: param.<key> ... (the varied values first), seed,
-                           status, index, name, file,
-    DIR/summary.parquet    wall_s, task_s, skipped, error, then the metrics flattened
-                           ('bed_tilt.deg_mean', ...; scalars only) and the tilt statistics
-                           at the default threshold ('tilt.*', see plaiting.analysis.tilt_stats)
-    DIR/sweep.json       the sweep file's text, the base scenario, parameter keys, run names
+    DIR/summary.csv      one row per run (plaiting.sweep.summary): the varied parameters,
+    DIR/summary.parquet    seed, status, source, the tilt statistics, every scalar metric
+    DIR/sweep.json       the sweep file's text, the base scenario, parameter keys, every run's
+                           name and scenario digest, the ledger's folder
+    LEDGER/<name>.json   the run's entry; LEDGER/sweep.json the plan (see plaiting.sweep.ledger)
 
-A run whose file has ``status = 'complete'`` is skipped on a re-run (its metrics are read back
-from the file); a missing, failed, interrupted or partial one is run again. A failing run is
-a row with ``status = 'failed'`` and its error; it never stops the sweep. The summary is
-rewritten after every finished run, so an interrupted sweep leaves a table of what finished.
+Which runs run: a run whose ledger entry matches its planned scenario digest and seed, made by
+code with this code's trajectory fingerprint, is skipped, even with its run file gone; a
+complete run file of the planned digest and seed without an entry is analysed and entered; a
+run whose entry or complete file holds another scenario or seed is refused before anything is
+written (``redo_changed`` runs it again); a stale entry (another fingerprint) is run again
+(``keep_stale`` keeps it); anything else (missing, failed, interrupted, partial) is run. A
+failing run is a row with ``status = 'failed'`` and its error, no entry; it never stops the
+sweep. The summary is rewritten after every finished run, so an interrupted sweep leaves a
+table of what finished, and every finished run's entry.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import logging
 import math
 import os
@@ -36,28 +40,38 @@ import sys
 import threading
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from plaiting.analysis.run_metrics import analyse_run, stored_metrics
+from plaiting.analysis.run_metrics import analyse_run
 from plaiting.errors import InputError
 from plaiting.sweep.plan import RunSpec, SweepPlan
+from plaiting.sweep.summary import (
+    SUMMARY_CSV,
+    SUMMARY_PARQUET,
+    flatten,
+    read_summary,
+    write_summary,
+)
 
-SUMMARY_CSV = "summary.csv"
-SUMMARY_PARQUET = "summary.parquet"
 SWEEP_JSON = "sweep.json"
-FIRST_COLUMNS = ["index", "name", "file", "seed", "status", "skipped", "wall_s", "task_s",
-                 "error"]
+log = logging.getLogger("jbox")
 
 
 @dataclass
 class SweepResult:
+    """What a sweep did: the summary rows and the counts (runs run, skipped as already in
+    the ledger, entered from complete run files, failed), and the ledger folder."""
+
     out_dir: Path
     rows: list[dict]
     n_run: int
     n_skipped: int
     n_failed: int
     wall_s: float
+    ledger: Path | None = None
+    n_entered: int = 0
+    states: dict = field(default_factory=dict)  # the runs' states before the sweep
 
 
 # --- worker side -----------------------------------------------------------------------------
@@ -76,22 +90,6 @@ def file_status(path: Path) -> str:
         return "unreadable"
 
 
-def flatten(obj: dict, prefix: str = "") -> dict:
-    """Nested metrics to ``{'a.b': scalar}``; lists and None-only objects dropped."""
-    out = {}
-    for k, v in obj.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten(v, key + "."))
-        elif isinstance(v, list):
-            continue
-        elif isinstance(v, bool) or v is None or isinstance(v, str):
-            out[key] = v
-        elif isinstance(v, int | float):
-            out[key] = float(v)
-    return out
-
-
 def _file_attrs(path: Path) -> dict:
     import h5py
 
@@ -103,43 +101,67 @@ def _file_attrs(path: Path) -> dict:
         return {"wall_s": math.nan, "stop_reason": ""}
 
 
-def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str],
-            reuse: bool) -> dict:
-    """Run (or, with ``reuse`` and a complete file, read back) one run; returns its row.
+def _rm(path: Path) -> None:
+    for p in (path, Path(str(path) + ".partial"), Path(str(path) + ".ckpt")):
+        if p.exists():
+            p.unlink()
 
-    Never raises for a run's own failure: the row says ``status = 'failed'`` and ``error``.
+
+def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: str = "run",
+            ledger: str | None = None) -> dict:
+    """Do one run's task and return its summary row; on a worker.
+
+    ``mode``: ``'run'`` (run it from scratch, replacing any file of its name), ``'file'``
+    (its complete run file matches the plan: analyse it, run nothing) or ``'ledger'`` (its
+    ledger entry is valid: read it back). A complete run is analysed through
+    :func:`plaiting.analysis.run_metrics.analyse_run` and entered in ``ledger`` (written
+    atomically; the run file itself is only read). Never raises for a run's own failure: the
+    row says ``status = 'failed'`` and ``error``.
     """
-    from plaiting.analysis.tilt_stats import DEFAULT_THRESHOLD_DEG, tilt_stats
+    from plaiting.sweep.entry import build_entry, run_identity, same_code
+    from plaiting.sweep.fingerprint import current_fingerprint
+    from plaiting.sweep.ledger import entry_path, read_entry, write_entry
 
     t0 = time.perf_counter()
     path = Path(out_dir) / f"{spec.name}.h5"
     row = base_row(spec, path)
     try:
-        if reuse and file_status(path) == "complete":
-            row["skipped"] = True
-        else:
+        if mode == "ledger":
+            entry, why = read_entry(entry_path(Path(ledger), spec.name))
+            if entry is None:
+                raise RuntimeError(f"ledger entry gone: {why}")
+            row.update(entry_row(entry), skipped=True, source="ledger")
+            row["task_s"] = time.perf_counter() - t0
+            return row
+        if mode == "run":
             from plaiting.model import compile_model
             from plaiting.run_loop import execute
             from plaiting.scenario import load
 
-            for stale in (path, Path(str(path) + ".partial")):
-                if stale.exists():
-                    stale.unlink()
+            _rm(path)
             model = compile_model(load(base, list(spec.overrides)))
             execute(model, str(path))
         row["status"] = file_status(path)
         row["wall_s"] = _file_attrs(path)["wall_s"]
-        metrics = stored_metrics(path, analyses)
-        if metrics is None:
-            metrics = analyse_run(path, analyses)
-            from plaiting.analysis.process import write_analysis
+        if row["status"] != "complete":
+            raise RuntimeError(f"run ended {row['status']}: {_file_attrs(path)['stop_reason']}")
+        metrics = analyse_run(path, analyses)
+        if mode == "run":
+            fp, note = current_fingerprint(), ""
+        else:  # a file made earlier: its code is known only if it is this code
+            from plaiting.provenance import versions
 
-            write_analysis(str(path), metrics)
-        bt = metrics.get("bed_tilt") or {}
-        ts = tilt_stats(bt.get("deg_series_t") or [], bt.get("deg_series") or [],
-                        DEFAULT_THRESHOLD_DEG)
-        row.update(flatten(metrics))
-        row.update(flatten(ts, "tilt."))
+            made_by = (run_identity(path) or {}).get("versions") or {}
+            known = same_code(made_by, versions())
+            fp = current_fingerprint() if known else None
+            note = "" if known else (
+                f"entered from a run file of jbox {made_by.get('jbox', '?')} (git "
+                f"{str(made_by.get('git_commit') or '?')[:12]}): the fingerprint of the code "
+                "that made it is unknown")
+        entry = build_entry(spec, path, metrics, analyses, fingerprint=fp, fingerprint_note=note)
+        if ledger:
+            write_entry(Path(ledger), entry)
+        row.update(entry_row(entry), source="ran" if mode == "run" else "run file")
     except Exception as exc:  # noqa: BLE001 - a run's failure is data, not a crash
         line = exc.line() if hasattr(exc, "line") else f"{type(exc).__name__}: {exc}"
         if file_status(path) == "complete":
@@ -155,89 +177,38 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str],
     return row
 
 
+def entry_row(entry: dict) -> dict:
+    """The summary-table columns of a ledger entry: status, wall time, digest, fingerprint,
+    every scalar metric and the tilt statistics at the default threshold."""
+    from plaiting.analysis.tilt_stats import DEFAULT_THRESHOLD_DEG, tilt_stats
+    from plaiting.sweep.entry import entry_tilt
+
+    t, deg = entry_tilt(entry)
+    row = {"status": entry.get("status", ""), "wall_s": entry.get("wall_s", math.nan),
+           "scenario_sha256": entry.get("scenario_sha256", ""),
+           "fingerprint": entry.get("fingerprint") or ""}
+    row["wall_s"] = math.nan if row["wall_s"] is None else float(row["wall_s"])
+    row.update(flatten(entry.get("metrics") or {}))
+    row.update(flatten(tilt_stats(t, deg, DEFAULT_THRESHOLD_DEG), "tilt."))
+    return row
+
+
 def base_row(spec: RunSpec, path: Path) -> dict:
     row = {"index": spec.index, "name": spec.name, "file": path.name, "seed": spec.seed,
-           "status": "pending", "skipped": False, "wall_s": math.nan, "task_s": math.nan,
-           "error": ""}
+           "status": "pending", "skipped": False, "source": "", "wall_s": math.nan,
+           "task_s": math.nan, "error": ""}
     for k, v in spec.params.items():
         row[f"param.{k}"] = v
     return row
 
 
-# --- summary table ---------------------------------------------------------------------------
+def _write_plan(out_dir: Path, plan: SweepPlan, ledger: Path) -> None:
+    """``sweep.json`` in the sweep folder and in the ledger (written atomically)."""
+    from plaiting.sweep.ledger import PLAN_FILE, plan_info, write_json_atomic
 
-def _columns(rows: list[dict]) -> list[str]:
-    """The varied parameters first, then the seed and status, the run's bookkeeping, the tilt
-    statistics and every other metric."""
-    params = sorted({k for r in rows for k in r if k.startswith("param.")},
-                    key=lambda k: min(list(r).index(k) for r in rows if k in r))
-    cols = params + ["seed", "status"] + [c for c in FIRST_COLUMNS
-                                          if c not in ("seed", "status")]
-    rest = sorted({k for r in rows for k in r} - set(cols))
-    tilt = [c for c in rest if c.startswith("tilt.")]
-    return cols + tilt + [c for c in rest if not c.startswith("tilt.")]
-
-
-def _csv_value(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return "" if math.isnan(v) else repr(v)
-    return str(v)
-
-
-def write_summary(out_dir: Path, rows: list[dict]) -> None:
-    """summary.csv and summary.parquet (written to temporary names, then renamed)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    rows = sorted(rows, key=lambda r: r["index"])
-    cols = _columns(rows)
-    tmp = out_dir / (SUMMARY_CSV + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow([_csv_value(r.get(c)) for c in cols])
-    os.replace(tmp, out_dir / SUMMARY_CSV)
-    data = {}
-    for c in cols:
-        vals = [r.get(c) for r in rows]
-        vals = [None if isinstance(v, float) and math.isnan(v) else v for v in vals]
-        kinds = {type(v) for v in vals if v is not None}
-        if kinds <= {int, float} and float in kinds:
-            vals = [None if v is None else float(v) for v in vals]
-        elif len(kinds) > 1:
-            vals = [None if v is None else str(v) for v in vals]
-        data[c] = vals
-    table = pa.table(data)
-    tmp = out_dir / (SUMMARY_PARQUET + ".tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, out_dir / SUMMARY_PARQUET)
-
-
-def read_summary(out_dir: str | Path) -> list[dict]:
-    """Rows of a sweep's summary (Parquet; CSV when pyarrow cannot read it)."""
-    d = Path(out_dir)
-    try:
-        import pyarrow.parquet as pq
-
-        return pq.read_table(d / SUMMARY_PARQUET).to_pylist()
-    except (OSError, ValueError, ImportError):
-        with open(d / SUMMARY_CSV, newline="") as fh:
-            return [dict(r) for r in csv.DictReader(fh)]
-
-
-def _write_plan(out_dir: Path, plan: SweepPlan) -> None:
-    info = {"sweep_file": str(plan.path), "base": str(plan.base), "sweep_toml": plan.text,
-            "parameters": plan.param_keys, "seeds": plan.sweep.seed_list,
-            "mode": plan.sweep.mode, "analyses": plan.sweep.analyses,
-            "set": plan.sweep.set,
-            "runs": [{"index": r.index, "name": r.name, "seed": r.seed, "params": r.params}
-                     for r in plan.runs]}
-    tmp = out_dir / (SWEEP_JSON + ".tmp")
-    tmp.write_text(json.dumps(info, indent=1, default=str))
-    os.replace(tmp, out_dir / SWEEP_JSON)
+    write_json_atomic(out_dir / SWEEP_JSON,
+                      plan_info(plan, os.path.relpath(ledger, out_dir), in_ledger=False))
+    write_json_atomic(ledger / PLAN_FILE, plan_info(plan, ".", in_ledger=True))
 
 
 # --- client side -----------------------------------------------------------------------------
@@ -277,9 +248,73 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def ledger_dir(plan: SweepPlan, out_dir: Path, ledger: str | Path | None) -> Path:
+    """The ledger folder: ``ledger`` (``--ledger``), else the sweep file's, else
+    ``OUT/ledger``; checked (not created): InputError when it cannot be used."""
+    where = f"--ledger {ledger}" if ledger else f"{plan.path}, sweep.ledger" if plan.ledger \
+        else f"-o {out_dir}"
+    d = Path(ledger).resolve() if ledger else plan.ledger or (Path(out_dir) / "ledger")
+    if d.exists() and not d.is_dir():
+        raise InputError("ledger is not a folder", f"{where} ({d})", "give a folder")
+    up = d  # the folders up to the first that exists are made when the sweep starts
+    while not up.exists():
+        up = up.parent
+    if not up.is_dir() or not os.access(up, os.W_OK):
+        raise InputError("ledger folder is not writable", f"{where} ({d})",
+                         f"choose another ({up} is not a writable folder)")
+    return d
+
+
+def _with_digests(plan: SweepPlan) -> SweepPlan:
+    from dataclasses import replace
+
+    from plaiting.sweep.plan import planned_digest, validate_run
+
+    if all(r.scenario_sha256 for r in plan.runs):
+        return plan
+    runs = [r if r.scenario_sha256 else
+            replace(r, scenario_sha256=planned_digest(validate_run(plan, r))) for r in plan.runs]
+    return replace(plan, runs=runs)
+
+
+def check_sweep(plan: SweepPlan, out_dir: str | Path, ledger: str | Path | None = None):
+    """(ledger folder, verdicts): what the ledger and the sweep folder hold for each run of
+    ``plan`` against this code (see :func:`plaiting.sweep.ledger.classify`); runs nothing
+    and writes nothing."""
+    from plaiting.sweep.fingerprint import current_fingerprint
+    from plaiting.sweep.ledger import classify
+
+    d = check_out_dir(out_dir)
+    led = ledger_dir(plan, d, ledger)
+    plan = _with_digests(plan)
+    return led, classify(plan, led, d if d.is_dir() else None, current_fingerprint())
+
+
+def _refuse_changed(verdicts, led: Path) -> None:
+    bad = [v for v in verdicts if v.state == "differs"]
+    if not bad:
+        return
+    names = ", ".join(f"{v.name} ({v.why})" for v in bad[:3]) + (
+        f" and {len(bad) - 3} more" if len(bad) > 3 else "")
+    raise InputError(f"{len(bad)} of {len(verdicts)} runs were made from another scenario or "
+                     "seed than the sweep plans", f"{names}; ledger {led}",
+                     "add --redo-changed to run them again (replacing their run files and, "
+                     "when done, their entries), or restore the sweep file; "
+                     "jbox sweep --check lists every run")
+
+
 def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True) -> SweepResult:
-    """Run every run of ``plan`` not already complete in ``out_dir``; see the docstring."""
+              scheduler: str | None = None, progress: bool = True,
+              ledger: str | Path | None = None, redo_changed: bool = False,
+              keep_stale: bool = False) -> SweepResult:
+    """Run every run of ``plan`` that the ledger does not hold; see the module docstring.
+
+    ``ledger``: the ledger folder (default: the sweep file's ``ledger``, else
+    ``OUT/ledger``). ``redo_changed``: redo runs whose entry or run file holds another
+    scenario or seed (default: refuse, naming them, before anything is written).
+    ``keep_stale``: skip runs whose entry matches but whose trajectory fingerprint is not this
+    code's (default: redo them).
+    """
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -287,31 +322,52 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
     if workers is not None and workers < 1:
         raise InputError("--workers must be at least 1", f"--workers {workers}", "give N >= 1")
     d = check_out_dir(out_dir).resolve()
-    n_workers = min(workers or os.cpu_count() or 1, max(1, len(plan.runs)))
-    client, cluster = _client(n_workers, scheduler)  # before the folder: bad input touches none
+    plan = _with_digests(plan)
+    led, verdicts = check_sweep(plan, d, ledger)
+    if not redo_changed:
+        _refuse_changed(verdicts, led)
+    mode = {}
+    for spec, v in zip(plan.runs, verdicts, strict=True):
+        mode[spec.index] = {"valid": "ledger", "stale": "ledger" if keep_stale else "run",
+                            "recorded": "file"}.get(v.state, "run")
+        if v.state == "stale":
+            log.warning("stale: %s: %s%s", v.name, v.why,
+                        " (kept: --keep-stale)" if keep_stale else " (run again)")
+        elif v.state == "differs":
+            log.warning("differs: %s: %s (%s)", v.name, v.why,
+                        "run again" if redo_changed else "refused")
+    todo = [s for s in plan.runs if mode[s.index] != "ledger"]
+    n_workers = min(workers or os.cpu_count() or 1, max(1, len(todo)))
+    # before the folder: bad input (an unreachable scheduler) touches nothing
+    client, cluster = _client(n_workers, scheduler) if todo else (None, None)
     futures, rows = {}, {}
     old_term = None
     if threading.current_thread() is threading.main_thread():
         # SIGTERM as Ctrl-C: cancel what is left, write the summary, close the cluster
         old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    n_failed = 0
     try:
         d.mkdir(exist_ok=True)
-        _write_plan(d, plan)
+        led.mkdir(parents=True, exist_ok=True)
+        _write_plan(d, plan, led)
         analyses = list(plan.sweep.analyses)
-        todo = {spec.index: file_status(d / f"{spec.name}.h5") != "complete"
-                for spec in plan.runs}
         rows = {spec.index: base_row(spec, d / f"{spec.name}.h5") for spec in plan.runs}
-        n_skip = sum(1 for v in todo.values() if not v)
         for spec in plan.runs:
+            if mode[spec.index] == "ledger":  # a JSON read: no worker needed
+                rows[spec.index] = run_one(str(plan.base), spec, str(d), analyses, "ledger",
+                                           str(led))
+                n_failed += rows[spec.index]["status"] != "complete"
+        for spec in todo:
             fut = client.submit(run_one, str(plan.base), spec, str(d), analyses,
-                                not todo[spec.index], pure=False,
+                                mode[spec.index], str(led), pure=False,
                                 key=f"jbox-run-{spec.index}-{spec.name}-{time.time_ns()}")
             futures[fut] = spec
+        write_summary(d, list(rows.values()))
+        n_skip = len(plan.runs) - len(todo)
         bar = tqdm(total=len(futures), unit="run", desc="sweep", file=sys.stderr,
-                   disable=not progress)
-        bar.set_postfix_str(f"{n_skip} complete before, skipped")
-        n_failed = 0
-        for fut in as_completed(futures):
+                   disable=not progress or not futures)
+        bar.set_postfix_str(f"{n_skip} in the ledger, skipped")
+        for fut in as_completed(futures) if futures else ():
             spec = futures[fut]
             try:
                 row = fut.result()
@@ -327,18 +383,33 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
     except KeyboardInterrupt:
         for fut in futures:
             fut.cancel()
-        if rows:
+        if rows and d.is_dir():
             write_summary(d, list(rows.values()))
         raise
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
-        client.close()
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
     write_summary(d, list(rows.values()))
+    from plaiting.sweep.fingerprint import current_fingerprint
+
+    fp = current_fingerprint()
+    for r in rows.values():
+        if r.get("source") == "ran" and r.get("fingerprint") and r["fingerprint"] != fp:
+            log.warning("%s: its worker's trajectory fingerprint %s differs from this "
+                        "process's %s (workers run other code?)", r["name"], r["fingerprint"], fp)
+    by_state = {v.state: 0 for v in verdicts}
+    for v in verdicts:
+        by_state[v.state] += 1
     return SweepResult(d, sorted(rows.values(), key=lambda r: r["index"]),
-                       len(plan.runs) - n_skip, n_skip, n_failed, time.perf_counter() - t0)
+                       sum(1 for r in rows.values() if r.get("source") == "ran"
+                           or (mode[r["index"]] == "run" and r["status"] != "complete")),
+                       n_skip, n_failed, time.perf_counter() - t0, ledger=led,
+                       n_entered=sum(1 for r in rows.values() if r.get("source") == "run file"),
+                       states=by_state)
 
 
 __all__ = ["run_sweep", "run_one", "write_summary", "read_summary", "analyse_run",

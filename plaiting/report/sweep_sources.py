@@ -1,0 +1,134 @@
+"""Where a sweep report's runs come from: the results ledger, or an old sweep folder's files.
+
+The sweep report (:mod:`plaiting.report.sweep_pages`) works on a list of run dicts (``name``,
+``seed``, ``status``, ``error``, ``wall_s``, ``params``, the bed-tilt series ``t`` and
+``deg``, and their ``tilt`` statistics at the report's threshold). Two sources make them:
+
+- :func:`runs_from_ledger`: a ledger folder alone (:mod:`plaiting.sweep.ledger`), no run file
+  needed. Every run the ledger's plan names is listed: ``complete`` when its entry matches
+  the planned scenario digest and seed and this code's trajectory fingerprint; ``stale``
+  when the fingerprint differs (left out of the statistics unless ``include_stale``, where it
+  counts as complete and is named); ``differs`` when the entry ran another scenario or seed;
+  ``missing`` when there is no entry. Entries the plan does not name are named in a note.
+- :func:`runs_from_folder`: a sweep folder written before the ledger (summary table + run
+  files; the tilt series from each run file's stored analysis, analysed now when absent).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from plaiting.analysis.run_metrics import analyse_run
+from plaiting.analysis.tilt_stats import tilt_stats
+from plaiting.sweep.runner import SWEEP_JSON, read_summary
+
+
+def _num(v):
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
+def _run(name, seed, status, params, threshold, *, error="", wall_s=None, t=(), deg=(),
+         reason=None) -> dict:
+    t, deg = list(t), list(deg)
+    return {"name": name, "seed": seed, "status": status, "error": error,
+            "wall_s": _num(wall_s) if wall_s is not None else float("nan"), "params": params,
+            "t": t, "deg": deg, "tilt": tilt_stats(t, deg, threshold), "reason": reason}
+
+
+def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
+                     ) -> tuple[list[dict], list[str], dict, list[str]]:
+    """(runs, parameter keys, plan info, notes) of a ledger folder; see the module docstring."""
+    from plaiting.sweep.entry import entry_tilt
+    from plaiting.sweep.fingerprint import current_fingerprint
+    from plaiting.sweep.ledger import read_ledger
+
+    info, entries, bad = read_ledger(ledger)
+    keys = list(info.get("parameters") or [])
+    planned = info.get("runs") or [{"name": e["name"], "seed": e["seed"],
+                                     "params": e.get("params") or {},
+                                     "scenario_sha256": e["scenario_sha256"]}
+                                    for e in sorted(entries.values(),
+                                                    key=lambda e: e.get("index", 0))]
+    if not keys and planned:
+        keys = list(planned[0].get("params") or {})
+    fp = current_fingerprint()
+    runs, stale, notes = [], [], []
+    for p in planned:
+        params = {k: (p.get("params") or {}).get(k) for k in keys}
+        e = entries.get(p["name"])
+        if e is None:
+            why = bad.get(f"{p['name']}.json", "no ledger entry")
+            runs.append(_run(p["name"], p["seed"], "missing", params, threshold, error=why))
+            continue
+        if (e["scenario_sha256"], e["seed"]) != (p.get("scenario_sha256"), p["seed"]):
+            runs.append(_run(p["name"], p["seed"], "differs", params, threshold,
+                             error="its entry ran another scenario or seed than the plan",
+                             wall_s=e.get("wall_s")))
+            continue
+        is_stale = e.get("fingerprint") != fp
+        if is_stale:
+            stale.append(p["name"])
+        t, deg = entry_tilt(e)
+        reason = ((e.get("metrics") or {}).get("bed_tilt") or {}).get("reason")
+        runs.append(_run(p["name"], p["seed"],
+                         "stale" if is_stale and not include_stale else "complete", params,
+                         threshold, error="stale: made by code with another trajectory "
+                         "fingerprint" if is_stale else "",
+                         wall_s=e.get("wall_s"), t=t, deg=deg, reason=reason))
+    if stale:
+        notes.append(f"{len(stale)} entries are stale (made by code whose trajectory "
+                     f"fingerprint differs from this code's {fp}): "
+                     + ", ".join(stale[:20]) + (" ..." if len(stale) > 20 else "")
+                     + ("; counted in the statistics (--include-stale)." if include_stale
+                        else "; left out of the statistics (--include-stale counts them)."))
+    extra = sorted(set(entries) - {p["name"] for p in planned})
+    if extra:
+        notes.append(f"{len(extra)} ledger entries are not in the sweep plan and are left out: "
+                     + ", ".join(extra[:20]) + (" ..." if len(extra) > 20 else ""))
+    if bad:
+        notes.append("Unreadable ledger files: " + ", ".join(f"{k} ({v})" for k, v in
+                                                              sorted(bad.items())))
+    info = {**info, "ledger": str(ledger), "fingerprint": fp}
+    return runs, keys, info, notes
+
+
+def _tilt_series(path: Path) -> tuple[list, list, str | None]:
+    """(t, deg, reason) of a run file's bed tilt: stored analysis, else analysed now."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            g = f.get("analysis/bed_tilt")
+            if g is not None and "deg_series_t" in g and "deg_series" in g:
+                return g["deg_series_t"][:].tolist(), g["deg_series"][:].tolist(), None
+    except OSError as exc:
+        return [], [], f"unreadable run file ({exc})"
+    bt = analyse_run(path, ["bed_tilt"]).get("bed_tilt", {})
+    return bt.get("deg_series_t") or [], bt.get("deg_series") or [], bt.get("reason")
+
+
+def runs_from_folder(d: Path, threshold: float) -> tuple[list[dict], list[str], dict, list[str]]:
+    """(runs, parameter keys, plan info, notes) of a sweep folder without a ledger."""
+    rows = read_summary(d)
+    info = json.loads((d / SWEEP_JSON).read_text()) if (d / SWEEP_JSON).exists() else {}
+    keys = info.get("parameters") or [c[len("param."):] for c in (rows[0] if rows else {})
+                                      if c.startswith("param.")]
+    runs = []
+    for r in rows:
+        params = {k: _num(r.get(f"param.{k}")) for k in keys}
+        t, deg, reason = [], [], None
+        if r.get("status") == "complete":
+            t, deg, reason = _tilt_series(d / str(r.get("file")))
+        runs.append(_run(r.get("name"), _num(r.get("seed")), r.get("status"), params,
+                         threshold, error=r.get("error") or "", wall_s=r.get("wall_s"),
+                         t=t, deg=deg, reason=reason))
+    return runs, keys, info, ["Read from the sweep folder's run files (it has no ledger)."]
+
+
+__all__ = ["runs_from_ledger", "runs_from_folder"]

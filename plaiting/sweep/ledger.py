@@ -1,0 +1,230 @@
+"""The results ledger: one small JSON entry per finished run, in a folder meant to be committed.
+
+A sweep's run files are large and live where they are made; its ledger (``results/<sweep>/``
+for the shipped sweeps, from the sweep file's ``ledger`` key; ``--ledger DIR``; else
+``OUT/ledger``) holds what they gave (:mod:`plaiting.sweep.entry`), so a sweep can be stopped,
+moved to another machine and restarted, and reported, with the run files gone::
+
+    LEDGER/<run name>.json   one entry per finished run (its sweep point and seed)
+    LEDGER/sweep.json        the plan that last wrote here: sweep text, parameters, and every
+                             planned run with its scenario digest
+
+Every file is written to a temporary name in the same folder, flushed to disk and renamed
+(:func:`write_json_atomic`), so a kill at any moment leaves the old file or the new one, never
+a part; a temporary left by a kill is never read, and the next write of that file removes it
+once it is ``STALE_TMP_S`` old.
+
+:func:`classify` compares a plan with the ledger and the sweep folder, run by run, without
+running anything (``jbox sweep --check`` prints it):
+
+- ``valid``: an entry with the planned scenario digest and seed, made by code with this
+  code's trajectory fingerprint: skipped, even when its run file is gone;
+- ``stale``: such an entry, but its fingerprint differs from this code's (or is unknown): the
+  code now gives other trajectories; redone unless the sweep is told to keep stale entries;
+- ``recorded``: no entry, but a complete run file with the planned digest and seed: entered
+  from the file (analysed, not run again);
+- ``differs``: an entry or a complete run file under the run's name holds another scenario or
+  seed: the sweep refuses, naming the runs, unless told to redo them;
+- ``missing``: nothing usable (no entry, an unreadable entry, or a run file that is not
+  complete): run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from plaiting.sweep.entry import LEDGER_VERSION, run_identity
+
+PLAN_FILE = "sweep.json"
+STALE_TMP_S = 600.0  # a temporary older than this is a killed writer's
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+STATES = ("valid", "stale", "recorded", "differs", "missing")
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    """Write ``obj`` as JSON to ``path``: a temporary in the same folder, fsync, rename.
+
+    A failure (full disk, a kill) leaves ``path`` as it was and, short of a kill, no
+    temporary behind.
+    """
+    from plaiting.jsonsafe import json_safe
+
+    path = Path(path)
+    data = json.dumps(json_safe(obj), indent=1, sort_keys=False).encode() + b"\n"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # as an ordinary new file (mkstemp makes it 0600)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    for old in path.parent.glob(f".{path.name}.*.tmp"):  # a killed writer's, not a live one's
+        with contextlib.suppress(OSError):
+            if time.time() - old.stat().st_mtime > STALE_TMP_S:
+                old.unlink()
+    # the rename itself on disk (best effort: not every file system allows it)
+    with contextlib.suppress(OSError):
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+
+
+def entry_path(ledger: Path, name: str) -> Path:
+    return Path(ledger) / f"{name}.json"
+
+
+def read_entry(path: Path) -> tuple[dict | None, str]:
+    """(entry, '') or (None, why): missing, not JSON, or not a ledger entry of this version."""
+    p = Path(path)
+    if not p.is_file():
+        return None, "no entry"
+    try:
+        e = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        return None, f"unreadable entry ({type(exc).__name__})"
+    if not isinstance(e, dict) or e.get("ledger_version") != LEDGER_VERSION:
+        return None, "not a ledger entry of this version"
+    for key in ("name", "seed", "scenario_sha256", "metrics", "series"):
+        if key not in e:
+            return None, f"entry has no '{key}'"
+    return e, ""
+
+
+def write_entry(ledger: Path, entry: dict) -> Path:
+    p = entry_path(ledger, entry["name"])
+    write_json_atomic(p, entry)
+    return p
+
+
+def plan_info(plan, ledger: str, *, in_ledger: bool) -> dict:
+    """What ``sweep.json`` says of a plan: the same in the sweep folder and in the ledger,
+    where ``ledger_version`` marks the folder as a ledger. ``ledger``: the ledger's path
+    relative to the folder the file is in (so both can be moved together)."""
+    info = {"sweep_file": str(plan.path), "sweep_name": plan.path.stem, "base": str(plan.base),
+            "sweep_toml": plan.text, "parameters": plan.param_keys,
+            "seeds": plan.sweep.seed_list, "mode": plan.sweep.mode,
+            "analyses": plan.sweep.analyses, "set": plan.sweep.set,
+            "runs": [{"index": r.index, "name": r.name, "seed": r.seed, "params": r.params,
+                      "scenario_sha256": r.scenario_sha256} for r in plan.runs]}
+    info["ledger"] = ledger
+    if in_ledger:
+        info["ledger_version"] = LEDGER_VERSION
+    return info
+
+
+def is_ledger(d: Path) -> bool:
+    """Whether folder ``d`` is a ledger (its ``sweep.json`` says so)."""
+    try:
+        info = json.loads((Path(d) / PLAN_FILE).read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(info, dict) and info.get("ledger_version") is not None
+
+
+def find_ledger(d: Path) -> Path | None:
+    """The ledger a folder stands for: itself, the one its ``sweep.json`` names (a sweep
+    folder), or its ``ledger/`` subfolder; None when there is none."""
+    d = Path(d)
+    if is_ledger(d):
+        return d.resolve()
+    try:
+        info = json.loads((d / PLAN_FILE).read_text())
+        named = d / info["ledger"] if isinstance(info, dict) and info.get("ledger") else None
+    except (OSError, ValueError, TypeError):
+        named = None
+    for cand in ([named] if named else []) + [d / "ledger"]:
+        if cand.is_dir() and is_ledger(cand):
+            return cand.resolve()
+    return None
+
+
+def read_ledger(ledger: Path) -> tuple[dict, dict[str, dict], dict[str, str]]:
+    """(plan info, {name: entry}, {file name: why unreadable}) of a ledger folder; entries
+    not in the plan are returned too (the caller says what to do with them)."""
+    ledger = Path(ledger)
+    try:
+        info = json.loads((ledger / PLAN_FILE).read_text())
+    except (OSError, ValueError):
+        info = {}
+    entries, bad = {}, {}
+    for p in sorted(ledger.glob("*.json")):
+        if p.name == PLAN_FILE:
+            continue
+        e, why = read_entry(p)
+        if e is None:
+            bad[p.name] = why
+        else:
+            entries[e["name"]] = e
+    return info, entries, bad
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What the ledger and the sweep folder hold for one planned run."""
+
+    name: str
+    state: str  # one of STATES
+    why: str  # a short phrase for the listing
+
+
+def classify(plan, ledger: Path, out_dir: Path | None, fingerprint: str) -> list[Verdict]:
+    """One :class:`Verdict` per run of ``plan`` (see the module docstring); reads only."""
+    out = []
+    for spec in plan.runs:
+        want = (spec.scenario_sha256, spec.seed)
+        e, why_e = read_entry(entry_path(ledger, spec.name))
+        ident = run_identity(Path(out_dir) / f"{spec.name}.h5") if out_dir else None
+        file_done = ident is not None and ident["status"] == "complete"
+        file_match = file_done and (ident["scenario_sha256"], ident["seed"]) == want
+        if e is not None and (e["scenario_sha256"], e["seed"]) != want:
+            what = "scenario" if e["scenario_sha256"] != spec.scenario_sha256 else "seed"
+            out.append(Verdict(spec.name, "differs", f"its ledger entry ran another {what}"))
+        elif file_done and not file_match:
+            what = "scenario" if ident["scenario_sha256"] != spec.scenario_sha256 else "seed"
+            out.append(Verdict(spec.name, "differs", f"its run file ran another {what}"))
+        elif e is not None and e.get("fingerprint") == fingerprint:
+            out.append(Verdict(spec.name, "valid", "entry matches" + (
+                "" if file_match else " (run file gone)" if ident is None else "")))
+        elif e is not None:
+            note = e.get("fingerprint_note") or (
+                f"made by code with fingerprint {e.get('fingerprint')}, this code has "
+                f"{fingerprint}")
+            out.append(Verdict(spec.name, "stale", note))
+        elif file_match:
+            out.append(Verdict(spec.name, "recorded", "complete run file, no entry yet"
+                               + (f" ({why_e})" if why_e != "no entry" else "")))
+        else:
+            state = ident["status"] if ident else "no run file"
+            out.append(Verdict(spec.name, "missing", f"{why_e}; {state}"))
+    return out
+
+
+def check_lines(verdicts: list[Verdict], ledger: Path) -> list[str]:
+    """The listing ``jbox sweep --check`` prints: one line per run, then the counts."""
+    lines = [f"ledger {ledger}"]
+    width = max((len(v.name) for v in verdicts), default=0)
+    for v in verdicts:
+        lines.append(f"  {v.state:<8}  {v.name:<{width}}  {v.why}")
+    counts = {s: sum(v.state == s for v in verdicts) for s in STATES}
+    lines.append(f"{len(verdicts)} runs: " + ", ".join(f"{n} {s}" for s, n in counts.items()
+                                                        if n))
+    return lines
+
+
+__all__ = ["write_json_atomic", "write_entry", "read_entry", "read_ledger", "entry_path",
+           "classify", "check_lines", "plan_info", "find_ledger", "is_ledger", "Verdict",
+           "STATES", "PLAN_FILE"]

@@ -1,0 +1,354 @@
+"""The results ledger: entries, skip by digest, redo on change, stale fingerprints, atomic writes,
+the report from the ledger alone.
+
+One tiny sweep (two seeds of 0.5 s of the small inline scenario, a few tenths of a second per
+run) is run once; each test works on its own copy of the sweep folder and ledger. Every sweep
+goes to one local Dask cluster started for the module (``--scheduler``), so the workers start
+once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from plaiting.errors import InputError
+from plaiting.sweep.fingerprint import current_fingerprint, fingerprint
+from plaiting.sweep.ledger import (
+    check_lines,
+    classify,
+    read_entry,
+    read_ledger,
+    write_json_atomic,
+)
+from plaiting.sweep.plan import load_sweep
+from plaiting.sweep.runner import check_sweep, read_summary, run_sweep
+from tests.conftest import SMALL
+
+SWEEP = """
+[sweep]
+base = "small.toml"
+seeds = 2
+analyses = ["bed_tilt", "inner_gap"]
+ledger = "results/tiny"
+
+[sweep.set]
+"run.sim_time_s" = {sim}
+"""
+
+
+def _plan(d: Path, sim: float = 0.5):
+    (d / "small.toml").write_text(SMALL)
+    (d / "s.toml").write_text(textwrap.dedent(SWEEP.format(sim=sim)))
+    return load_sweep(d / "s.toml")
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    import logging
+
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
+        yield cluster.scheduler_address
+
+
+def _sweep(plan, out, scheduler, **kw):
+    return run_sweep(plan, out, scheduler=scheduler, progress=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory, scheduler):
+    d = tmp_path_factory.mktemp("ledger")
+    plan = _plan(d)
+    res = _sweep(plan, d / "out", scheduler)
+    assert res.n_run == 2 and res.n_failed == 0
+    return d
+
+
+@pytest.fixture
+def sweep(made, tmp_path, scheduler):
+    """A fresh copy of the made sweep: (folder with s.toml, sweep folder, ledger, scheduler)."""
+    d = tmp_path / "w"
+    shutil.copytree(made, d)
+    return d, d / "out", d / "results" / "tiny", scheduler
+
+
+def _mtimes(*dirs: Path) -> dict:
+    return {str(p): p.stat().st_mtime_ns for d in dirs for p in d.rglob("*") if p.is_file()}
+
+
+def test_entry_holds_digest_seed_series_provenance(sweep):
+    d, out, led, sch = sweep
+    plan = _plan(d)
+    info, entries, bad = read_ledger(led)
+    assert not bad and set(entries) == {r.name for r in plan.runs}
+    assert info["ledger_version"] == 1 and [r["name"] for r in info["runs"]] == \
+        [r.name for r in plan.runs]
+    for spec in plan.runs:
+        e = entries[spec.name]
+        with h5py.File(out / f"{spec.name}.h5", "r") as f:
+            stored = f.attrs["scenario_toml"]
+            frame_t = f["frames/time_s"][:]
+            force = f["series/pull_force_N"][:]
+            t_ser = f["series/time_s"][:]
+            versions = json.loads(f.attrs["versions"])
+        # the digest of the text the run file stores is the one the plan predicted
+        assert e["scenario_sha256"] == hashlib.sha256(stored.encode()).hexdigest() \
+            == spec.scenario_sha256 == info["runs"][spec.index]["scenario_sha256"]
+        assert e["seed"] == spec.seed and e["params"] == spec.params
+        assert e["status"] == "complete" and e["steps"] == 625
+        assert e["fingerprint"] == current_fingerprint()
+        assert e["provenance"]["run"]["git_commit"] == versions["git_commit"]
+        assert {"bed_tilt", "inner_gap", "mass_balance", "run"} <= set(e["metrics"])
+        assert "deg_series" not in e["metrics"]["bed_tilt"]  # moved to the series
+        fr = e["series"]["frames"]
+        assert fr["t_s"] == pytest.approx(frame_t.tolist())
+        # a frame's pull force: the mean over the steps since the previous frame
+        k = int(np.searchsorted(t_ser, frame_t[1] + 1e-9, side="right")) - 1
+        k0 = int(np.searchsorted(t_ser, frame_t[0] + 1e-9, side="right"))
+        assert fr["pull_force_N"][1] == pytest.approx(float(np.mean(force[k0:k + 1])))
+        assert len(e["series"]["bed_tilt"]["deg"]) == len(e["series"]["bed_tilt"]["t_s"])
+        assert e["series"]["inner_gap"]["t_s"]
+    rows = read_summary(out)
+    assert all(r["source"] == "ran" and r["fingerprint"] == current_fingerprint() for r in rows)
+
+
+def test_skips_by_digest_with_the_run_files_gone(sweep):
+    d, out, led, sch = sweep
+    for p in out.glob("*.h5"):
+        p.unlink()
+    before = {p.name: p.read_bytes() for p in led.glob("*.json") if p.name != "sweep.json"}
+    res = _sweep(_plan(d), out, sch)
+    assert res.n_skipped == 2 and res.n_run == 0 and res.n_failed == 0
+    assert not list(out.glob("*.h5"))  # nothing was run
+    assert {p.name: p.read_bytes() for p in led.glob("*.json") if p.name != "sweep.json"} \
+        == before
+    for r in read_summary(out):
+        e, _ = read_entry(led / f"{r['name']}.json")
+        assert r["source"] == "ledger" and r["skipped"] and r["status"] == "complete"
+        assert r["run.steps"] == e["metrics"]["run"]["steps"] == 625
+        assert r["scenario_sha256"] == e["scenario_sha256"]
+
+
+def test_changed_set_is_refused_naming_the_runs_then_redone(sweep):
+    d, out, led, sch = sweep
+    plan = _plan(d, sim=0.6)  # [sweep.set] run.sim_time_s 0.5 -> 0.6
+    before = _mtimes(out, led)
+    with pytest.raises(InputError) as err:
+        _sweep(plan, out, sch)
+    line = err.value.line()
+    assert "2 of 2 runs were made from another scenario" in line and "--redo-changed" in line
+    assert all(r.name in line for r in plan.runs)
+    assert _mtimes(out, led) == before  # refused before anything was written
+    # the ledger gone, the run files still differ: refused too
+    shutil.rmtree(led)
+    with pytest.raises(InputError, match="its run file ran another scenario"):
+        _sweep(plan, out, sch)
+    res = _sweep(plan, out, sch, redo_changed=True)
+    assert res.n_run == 2 and res.n_skipped == 0
+    info = json.loads((out / "sweep.json").read_text())
+    for spec, r in zip(plan.runs, info["runs"], strict=True):
+        e, _ = read_entry(led / f"{spec.name}.json")
+        assert e["steps"] == 750 and e["scenario_sha256"] == spec.scenario_sha256 \
+            == r["scenario_sha256"]
+        with h5py.File(out / f"{spec.name}.h5", "r") as f:
+            assert int(f.attrs["steps"]) == 750
+    # and a seed that differs is named as such
+    e, _ = read_entry(led / f"{plan.runs[0].name}.json")
+    e["seed"] = 7
+    write_json_atomic(led / f"{plan.runs[0].name}.json", e)
+    (out / f"{plan.runs[0].name}.h5").unlink()
+    v = classify(plan, led, out, current_fingerprint())
+    assert v[0].state == "differs" and "another seed" in v[0].why and v[1].state == "valid"
+
+
+def test_stale_fingerprint_named_and_redone(sweep, capsys):
+    d, out, led, sch = sweep
+    plan = _plan(d)
+    name = plan.runs[1].name
+    e, _ = read_entry(led / f"{name}.json")
+    e["fingerprint"] = "fp1-0000000000000000"  # as if made by code with other trajectories
+    write_json_atomic(led / f"{name}.json", e)
+    led_dir, verdicts = check_sweep(plan, out)
+    assert led_dir == led
+    assert [v.state for v in verdicts] == ["valid", "stale"]
+    lines = check_lines(verdicts, led)
+    assert any(line.split()[:2] == ["stale", name] and "fp1-0000000000000000" in line
+               for line in lines)
+    assert lines[-1] == "2 runs: 1 valid, 1 stale"
+    # the command prints the same, and runs nothing
+    from plaiting.cli import main
+
+    before = _mtimes(out, led)
+    assert main(["sweep", str(d / "s.toml"), "-o", str(out), "--check"]) == 0
+    printed = capsys.readouterr().out
+    assert f"stale     {name}" in printed and "1 valid, 1 stale" in printed
+    assert _mtimes(out, led) == before
+    kept = _sweep(plan, out, sch, keep_stale=True)
+    assert kept.n_run == 0 and kept.n_skipped == 2
+    res = _sweep(plan, out, sch)
+    assert res.n_run == 1 and res.n_skipped == 1
+    assert read_entry(led / f"{name}.json")[0]["fingerprint"] == current_fingerprint()
+
+
+def test_complete_run_file_without_entry_is_entered_not_run(sweep):
+    d, out, led, sch = sweep
+    plan = _plan(d)
+    name = plan.runs[0].name
+    want, _ = read_entry(led / f"{name}.json")
+    (led / f"{name}.json").unlink()
+    (led / f"{plan.runs[1].name}.json").write_text('{"ledger_version": 1, "na')  # damaged
+    h5 = out / f"{name}.h5"
+    m0 = h5.stat().st_mtime_ns
+    (out / f"{plan.runs[1].name}.h5").unlink()
+    v = classify(plan, led, out, current_fingerprint())
+    assert v[0].state == "recorded"
+    assert v[1].state == "missing" and "unreadable entry" in v[1].why
+    res = _sweep(plan, out, sch)
+    assert res.n_entered == 1 and res.n_run == 1
+    assert h5.stat().st_mtime_ns == m0  # only read
+    got, _ = read_entry(led / f"{name}.json")
+    assert got["fingerprint"] == current_fingerprint()  # same code made the file
+    assert got["metrics"]["bed_tilt"] == want["metrics"]["bed_tilt"]
+    assert read_entry(led / f"{plan.runs[1].name}.json")[0] is not None
+
+
+def test_report_from_the_ledger_alone(sweep, tmp_path):
+    from plaiting.report.cli import write_report
+
+    d, out, led, sch = sweep
+    plan = _plan(d)
+    alone = tmp_path / "committed" / "tiny"
+    shutil.copytree(led, alone)
+    shutil.rmtree(d)  # no run file, no sweep folder, no scenario left
+    # synthetic tilt: seed 1 at 6 deg, seed 2 at 8 deg, each + sin(t), beyond 5 deg
+    t = np.linspace(0.0, 10.0, 41)
+    for spec in plan.runs:
+        p = alone / f"{spec.name}.json"
+        e = json.loads(p.read_text())
+        deg = 4.0 + 2.0 * spec.seed + np.sin(t)
+        e["series"]["bed_tilt"] = {"t_s": t.tolist(), "deg": deg.tolist(),
+                                   "height_m": [0.05] * len(t)}
+        p.write_text(json.dumps(e))
+    info = write_report([str(alone)], str(tmp_path / "rep"), threshold_deg=5.0)
+    nums = json.loads((Path(info["index"]).parent / "report.json").read_text())
+    assert [r["status"] for r in nums["runs"]] == ["complete", "complete"]
+    exp = [float(np.mean(np.abs(4.0 + 2.0 * s + np.sin(t)))) for s in (1, 2)]
+    assert nums["overall"]["abs_mean_deg"]["mean"] == pytest.approx(np.mean(exp))
+    assert nums["overall"]["abs_mean_deg"]["half_width"] == pytest.approx(
+        12.706205 * np.std(exp, ddof=1) / math.sqrt(2), rel=1e-5)  # t_{0.975, 1}
+    assert "ledger" in Path(info["index"]).read_text()
+    # a stale entry is named and left out unless asked for
+    p = alone / f"{plan.runs[1].name}.json"
+    e = json.loads(p.read_text())
+    e["fingerprint"] = "fp1-0000000000000000"
+    p.write_text(json.dumps(e))
+    info = write_report([str(alone)], str(tmp_path / "rep2"))
+    nums = json.loads((Path(info["index"]).parent / "report.json").read_text())
+    assert [r["status"] for r in nums["runs"]] == ["complete", "stale"]
+    assert any("1 entries are stale" in n and plan.runs[1].name in n for n in info["notes"])
+    assert nums["overall"]["abs_mean_deg"]["n"] == 1
+    info = write_report([str(alone)], str(tmp_path / "rep3"), include_stale=True)
+    nums = json.loads((Path(info["index"]).parent / "report.json").read_text())
+    assert nums["overall"]["abs_mean_deg"]["n"] == 2
+
+
+def test_report_of_a_sweep_folder_reads_its_ledger(sweep, tmp_path):
+    from plaiting.report.cli import write_report
+
+    d, out, led, sch = sweep
+    for p in out.glob("*.h5"):
+        p.unlink()
+    info = write_report([str(out)], str(tmp_path / "rep"))
+    nums = json.loads((Path(info["index"]).parent / "report.json").read_text())
+    assert Path(nums["sweep"]["ledger"]) == led.resolve()
+    assert [r["status"] for r in nums["runs"]] == ["complete", "complete"]
+
+
+def test_atomic_write_leaves_the_old_entry_on_failure(tmp_path, monkeypatch):
+    p = tmp_path / "run.json"
+    write_json_atomic(p, {"v": 1})
+    assert oct(p.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+    def boom(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", boom)
+    with pytest.raises(OSError):
+        write_json_atomic(p, {"v": 2, "big": list(range(1000))})
+    assert json.loads(p.read_text()) == {"v": 1}
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["run.json"]  # no temporary left
+
+
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+KILLED_WRITER = """
+import os, sys
+from pathlib import Path
+import plaiting.sweep.ledger as ledger
+where = sys.argv[2]
+if where == "mid-write":  # the process dies with half the new text in the temporary
+    real = os.fdopen
+    class Half:
+        def __init__(self, fh):
+            self.fh = fh
+        def __enter__(self):
+            return self
+        def __exit__(self, *a):
+            return False
+        def write(self, data):
+            self.fh.write(data[: len(data) // 2])
+            self.fh.flush()
+            os._exit(9)
+    os.fdopen = lambda fd, mode: Half(real(fd, mode))
+else:  # it dies after the temporary is whole, before the rename
+    os.replace = lambda a, b: os._exit(9)
+ledger.write_json_atomic(Path(sys.argv[1]), {"i": 2, "pad": list(range(10000))})
+"""
+
+
+@pytest.mark.parametrize("where", ["mid-write", "before-rename"])
+def test_killed_writer_leaves_the_old_entry(tmp_path, where):
+    """A writer that dies inside a write (no clean-up runs, as under SIGKILL) leaves the old
+    entry whole; its temporary is not read as an entry and the next write removes it once
+    old."""
+    p = tmp_path / "run.json"
+    write_json_atomic(p, {"i": 1})
+    rc = subprocess.run([sys.executable, "-c", KILLED_WRITER, str(p), where]).returncode
+    assert rc == 9
+    assert json.loads(p.read_text()) == {"i": 1}
+    left = [x for x in tmp_path.iterdir() if x.name != "run.json"]
+    assert len(left) == 1 and left[0].name.startswith(".run.json.") and \
+        left[0].suffix == ".tmp"
+    _, entries, bad = read_ledger(tmp_path)
+    assert set(bad) == {"run.json"}  # (not an entry); the temporary is not read at all
+    os.utime(left[0], (time.time() - 3600, time.time() - 3600))
+    write_json_atomic(p, {"i": 3})
+    assert json.loads(p.read_text()) == {"i": 3}
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["run.json"]
+
+
+def test_fingerprint_is_reproducible_and_follows_the_physics():
+    a = current_fingerprint()
+    assert a.startswith("fp1-") and len(a) == 20
+    assert fingerprint() == a
+    assert fingerprint(("jbox.wall_friction=0.31",)) != a
+    assert fingerprint(("tow.friction=0.51",)) != a
