@@ -225,14 +225,19 @@ def load_run(path: str | os.PathLike) -> RunData:
 
 
 def sweep(sweep_file: str | os.PathLike, out: str | os.PathLike, *, workers: int | None = None,
-          scheduler: str | None = None, progress: bool = False):
-    """Run a sweep file into folder ``out`` (see ``jbox sweep --help``); returns a
-    :class:`plaiting.sweep.runner.SweepResult` whose ``rows`` are the summary table's rows."""
+          scheduler: str | None = None, progress: bool = False,
+          ledger: str | os.PathLike | None = None, redo_changed: bool = False,
+          keep_stale: bool = False):
+    """Run a sweep file into folder ``out`` (see ``jbox sweep --help``; ``ledger``,
+    ``redo_changed``, ``keep_stale`` as its ``--ledger``, ``--redo-changed``,
+    ``--keep-stale``); returns a :class:`plaiting.sweep.runner.SweepResult` whose ``rows``
+    are the summary table's rows."""
     from plaiting.sweep.plan import load_sweep
     from plaiting.sweep.runner import run_sweep
 
     plan = load_sweep(sweep_file)
-    return run_sweep(plan, out, workers=workers, scheduler=scheduler, progress=progress)
+    return run_sweep(plan, out, workers=workers, scheduler=scheduler, progress=progress,
+                     ledger=ledger, redo_changed=redo_changed, keep_stale=keep_stale)
 
 
 __all__ = ["run", "analyse", "load_run", "sweep", "load_model", "Analysis", "RunData",

@@ -166,7 +166,7 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
         line = exc.line() if hasattr(exc, "line") else f"{type(exc).__name__}: {exc}"
         if file_status(path) == "complete":
             row["status"] = "complete"
-            line = "analysis failed: " + line
+            line = "analysis or ledger entry failed: " + line
         else:
             row["status"] = "failed"
             row["wall_s"] = _file_attrs(path)["wall_s"] if path.exists() else math.nan
