@@ -352,3 +352,37 @@ def test_fingerprint_is_reproducible_and_follows_the_physics():
     assert fingerprint() == a
     assert fingerprint(("jbox.wall_friction=0.31",)) != a
     assert fingerprint(("tow.friction=0.51",)) != a
+
+
+def test_a_rewritten_start_state_is_another_run(tmp_path, scheduler):
+    """A run forked from a packed state is the same run only from the same state's bytes:
+    the scenario names the file, the entry records its SHA-256."""
+    from plaiting import state
+    from plaiting.run_loop import execute, load_model
+
+    (tmp_path / "small.toml").write_text(SMALL)
+    src = tmp_path / "src.toml"
+    src.write_text('base = "small.toml"\n[run]\nsim_time_s = 0.75\ncheckpoint_interval_s = 0.25\n'
+                   "keep_states = true\n")
+    execute(load_model(src), str(tmp_path / "a.h5"))
+    first, second = sorted((tmp_path / "a.h5.states").glob("*.jbxstate"))[:2]
+    shutil.copyfile(first, tmp_path / "start.jbxstate")
+    (tmp_path / "fork.toml").write_text('base = "small.toml"\n[run]\n'
+                                        'start_state = "start.jbxstate"\n'
+                                        "checkpoint_interval_s = 0.25\n")
+    (tmp_path / "s.toml").write_text('[sweep]\nbase = "fork.toml"\nanalyses = ["bed_tilt"]\n'
+                                     '[sweep.set]\n"run.sim_time_s" = 0.25\n')
+    plan = load_sweep(tmp_path / "s.toml")
+    want = state.file_sha256(str(tmp_path / "start.jbxstate"))
+    assert plan.runs[0].start_state_sha256 == want
+    out = tmp_path / "out"
+    res = _sweep(plan, out, scheduler)
+    assert res.n_run == 1 and res.n_failed == 0, res.rows
+    e, _ = read_entry(out / "ledger" / f"{plan.runs[0].name}.json")
+    assert e["start_state_sha256"] == want
+    shutil.copyfile(second, tmp_path / "start.jbxstate")  # same name, another state
+    plan2 = load_sweep(tmp_path / "s.toml")
+    assert plan2.runs[0].scenario_sha256 == plan.runs[0].scenario_sha256  # same text
+    (out / f"{plan.runs[0].name}.h5").unlink()
+    _, verdicts = check_sweep(plan2, out)
+    assert verdicts[0].state == "differs" and "another start state" in verdicts[0].why

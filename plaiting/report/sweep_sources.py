@@ -46,7 +46,7 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
     """(runs, parameter keys, plan info, notes) of a ledger folder; see the module docstring."""
     from plaiting.sweep.entry import entry_tilt
     from plaiting.sweep.fingerprint import current_fingerprint
-    from plaiting.sweep.ledger import read_ledger
+    from plaiting.sweep.ledger import identity_of, read_ledger
 
     info, entries, bad = read_ledger(ledger)
     keys = list(info.get("parameters") or [])
@@ -66,9 +66,11 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
             why = bad.get(f"{p['name']}.json", "no ledger entry")
             runs.append(_run(p["name"], p["seed"], "missing", params, threshold, error=why))
             continue
-        if (e["scenario_sha256"], e["seed"]) != (p.get("scenario_sha256"), p["seed"]):
+        if identity_of(e["scenario_sha256"], e["seed"], e.get("start_state_sha256", "")) != \
+                identity_of(p.get("scenario_sha256"), p["seed"], p.get("start_state_sha256", "")):
             runs.append(_run(p["name"], p["seed"], "differs", params, threshold,
-                             error="its entry ran another scenario or seed than the plan",
+                             error="its entry ran another scenario, seed or start state "
+                             "than the plan",
                              wall_s=e.get("wall_s")))
             continue
         is_stale = e.get("fingerprint") != fp

@@ -7,7 +7,9 @@ survives the run file being deleted:
 - identity: ``name`` (the run's sweep point and seed, as its run file's stem), ``index``,
   ``params`` (the swept values), ``seed``, ``overrides`` and ``scenario_sha256``: the SHA-256
   of the validated scenario text the run file stores (``scenario_toml``, every default
-  filled in), so two runs match only if they ran the same scenario;
+  filled in), so two runs match only if they ran the same scenario; ``start_state_sha256``:
+  the SHA-256 of the packed state file the run started from ('' when it started empty), as
+  its run file records it;
 - what ran: ``status``, ``stop_reason``, ``steps``, ``sim_time_s``, ``wall_s`` (the run's own
   wall time), ``run_file`` (its name in the sweep folder; it may be gone);
 - ``fingerprint``: the trajectory fingerprint of the code that made the run
@@ -66,7 +68,8 @@ def _text(v) -> str:
 
 
 def run_identity(path: str | Path) -> dict | None:
-    """``{'status', 'scenario_sha256', 'seed', 'versions'}`` of a run file; None when it is
+    """``{'status', 'scenario_sha256', 'seed', 'start_state_sha256', 'versions'}`` of a run
+    file ('' for a run started empty); None when it is
     missing or cannot be read (a half-written file, not HDF5)."""
     import json
 
@@ -85,6 +88,7 @@ def run_identity(path: str | Path) -> dict | None:
             return {"status": _text(a.get("status", "")),
                     "scenario_sha256": scenario_digest(_text(a.get("scenario_toml", ""))),
                     "seed": int(a["seed"]) if "seed" in a else None,
+                    "start_state_sha256": _text(a.get("start_state_sha256", "")),
                     "versions": vers}
     except (OSError, KeyError, ValueError):
         return None
@@ -182,6 +186,7 @@ def build_entry(spec, run_path: str | Path, metrics: dict, analyses: list[str], 
             "name": spec.name, "index": spec.index, "params": dict(spec.params),
             "seed": int(a.get("seed", spec.seed)), "overrides": list(spec.overrides),
             "scenario_sha256": scenario_digest(stored),
+            "start_state_sha256": _text(a.get("start_state_sha256", "")),
             "status": _text(a.get("status", "")), "stop_reason": _text(a.get("stop_reason", "")),
             "steps": int(a.get("steps", 0)), "sim_time_s": run.get("sim_time_s"),
             "wall_s": float(a.get("wall_s", math.nan)), "run_file": p.name,

@@ -17,6 +17,9 @@ once it is ``STALE_TMP_S`` old.
 :func:`classify` compares a plan with the ledger and the sweep folder, run by run, without
 running anything (``jbox sweep --check`` prints it):
 
+A run is the same run when its scenario digest, seed and start state digest (for a run
+started from a packed state) all match the plan's (:func:`identity_of`).
+
 - ``valid``: an entry with the planned scenario digest and seed, made by code with this
   code's trajectory fingerprint: skipped, even when its run file is gone;
 - ``stale``: such an entry, but its fingerprint differs from this code's (or is unknown): the
@@ -119,7 +122,8 @@ def plan_info(plan, ledger: str, *, in_ledger: bool) -> dict:
             "seeds": plan.sweep.seed_list, "mode": plan.sweep.mode,
             "analyses": plan.sweep.analyses, "set": plan.sweep.set,
             "runs": [{"index": r.index, "name": r.name, "seed": r.seed, "params": r.params,
-                      "scenario_sha256": r.scenario_sha256} for r in plan.runs]}
+                      "scenario_sha256": r.scenario_sha256,
+                      "start_state_sha256": r.start_state_sha256} for r in plan.runs]}
     info["ledger"] = ledger
     if in_ledger:
         info["ledger_version"] = LEDGER_VERSION
@@ -185,32 +189,45 @@ def classify(plan, ledger: Path, out_dir: Path | None, fingerprint: str) -> list
     """One :class:`Verdict` per run of ``plan`` (see the module docstring); reads only."""
     out = []
     for spec in plan.runs:
-        want = (spec.scenario_sha256, spec.seed)
+        want = identity_of(spec.scenario_sha256, spec.seed, spec.start_state_sha256)
         e, why_e = read_entry(entry_path(ledger, spec.name))
         ident = run_identity(Path(out_dir) / f"{spec.name}.h5") if out_dir else None
         file_done = ident is not None and ident["status"] == "complete"
-        file_match = file_done and (ident["scenario_sha256"], ident["seed"]) == want
-        if e is not None and (e["scenario_sha256"], e["seed"]) != want:
-            what = "scenario" if e["scenario_sha256"] != spec.scenario_sha256 else "seed"
-            out.append(Verdict(spec.name, "differs", f"its ledger entry ran another {what}"))
-        elif file_done and not file_match:
-            what = "scenario" if ident["scenario_sha256"] != spec.scenario_sha256 else "seed"
-            out.append(Verdict(spec.name, "differs", f"its run file ran another {what}"))
+        file_id = identity_of(ident["scenario_sha256"], ident["seed"],
+                              ident["start_state_sha256"]) if file_done else None
+        entry_id = identity_of(e["scenario_sha256"], e["seed"],
+                               e.get("start_state_sha256", "")) if e is not None else None
+        if e is not None and entry_id != want:
+            out.append(Verdict(spec.name, "differs",
+                               f"its ledger entry ran {_what_differs(entry_id, want)}"))
+        elif file_done and file_id != want:
+            out.append(Verdict(spec.name, "differs",
+                               f"its run file ran {_what_differs(file_id, want)}"))
         elif e is not None and e.get("fingerprint") == fingerprint:
             out.append(Verdict(spec.name, "valid", "entry matches" + (
-                "" if file_match else " (run file gone)" if ident is None else "")))
+                " (run file gone)" if ident is None else "")))
         elif e is not None:
             note = e.get("fingerprint_note") or (
                 f"made by code with fingerprint {e.get('fingerprint')}, this code has "
                 f"{fingerprint}")
             out.append(Verdict(spec.name, "stale", note))
-        elif file_match:
+        elif file_done:
             out.append(Verdict(spec.name, "recorded", "complete run file, no entry yet"
                                + (f" ({why_e})" if why_e != "no entry" else "")))
         else:
             state = ident["status"] if ident else "no run file"
             out.append(Verdict(spec.name, "missing", f"{why_e}; {state}"))
     return out
+
+
+def identity_of(scenario_sha256: str, seed, start_state_sha256: str = "") -> tuple:
+    """What two runs must share to be the same run: scenario text, seed, start state."""
+    return (scenario_sha256, None if seed is None else int(seed), start_state_sha256 or "")
+
+
+def _what_differs(have: tuple, want: tuple) -> str:
+    return ("another scenario" if have[0] != want[0] else "another seed" if have[1] != want[1]
+            else "from another start state")
 
 
 def check_lines(verdicts: list[Verdict], ledger: Path) -> list[str]:
@@ -225,6 +242,6 @@ def check_lines(verdicts: list[Verdict], ledger: Path) -> list[str]:
     return lines
 
 
-__all__ = ["write_json_atomic", "write_entry", "read_entry", "read_ledger", "entry_path",
-           "classify", "check_lines", "plan_info", "find_ledger", "is_ledger", "Verdict",
-           "STATES", "PLAN_FILE"]
+__all__ = ["identity_of", "write_json_atomic", "write_entry", "read_entry", "read_ledger",
+           "entry_path", "classify", "check_lines", "plan_info", "find_ledger", "is_ledger",
+           "Verdict", "STATES", "PLAN_FILE"]

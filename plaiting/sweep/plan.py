@@ -25,15 +25,18 @@ Validation happens in two stages, both before any run starts: the sweep table it
 :func:`plaiting.scenario.load` and :func:`plaiting.model.compile_model`, so a value out of
 range or an unstable step is one :class:`~plaiting.errors.InputError` naming the sweep file,
 the parameter and its value. Each run's validated scenario, as its run file will store it,
-gives the run's ``scenario_sha256``: what the ledger matches runs by. ``mass_balance``,
+gives the run's ``scenario_sha256`` and, for a run started from a packed state, the state
+file's ``start_state_sha256``: what the ledger matches runs by. ``mass_balance``,
 ``stability`` and ``run`` are always collected.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import math
+import os
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -109,6 +112,7 @@ class RunSpec:
     overrides: tuple[str, ...]
     name: str  # file stem, safe on every file system
     scenario_sha256: str = ""  # of its validated scenario's text ('' until validated)
+    start_state_sha256: str = ""  # of the packed state it starts from ('' for none)
 
 
 @dataclass
@@ -263,8 +267,7 @@ def load_sweep(path: str | Path, validate_runs: bool = True) -> SweepPlan:
         seen[name] = len(plan.runs)
         plan.runs.append(RunSpec(len(plan.runs), combo, seed, ov, name))
     if validate_runs:
-        plan.runs = [replace(spec, scenario_sha256=planned_digest(validate_run(plan, spec)))
-                     for spec in plan.runs]
+        plan.runs = [with_identity(spec, validate_run(plan, spec)) for spec in plan.runs]
     return plan
 
 
@@ -275,6 +278,33 @@ def planned_digest(model) -> str:
     from plaiting.sweep.entry import scenario_digest
 
     return scenario_digest(to_toml(model.scenario))
+
+
+@functools.cache
+def _state_sha256(path: str, mtime_ns: int, size: int) -> str:
+    from plaiting.state import file_sha256
+
+    return file_sha256(path)
+
+
+def start_state_digest(model) -> str:
+    """SHA-256 of the packed state a run of ``model`` starts from ('' when it starts empty):
+    the scenario names the state, this says which bytes (a state rewritten under the same
+    name is another start). Read once per file and change."""
+    name = getattr(model.scenario.run, "start_state", None)
+    if not name:
+        return ""
+    from plaiting.state import resolve
+
+    p = resolve(name)
+    st = os.stat(p)
+    return _state_sha256(p, st.st_mtime_ns, st.st_size)
+
+
+def with_identity(spec: RunSpec, model) -> RunSpec:
+    """``spec`` with the digests that identify its run (scenario text and start state)."""
+    return replace(spec, scenario_sha256=planned_digest(model),
+                   start_state_sha256=start_state_digest(model))
 
 
 def validate_run(plan: SweepPlan, spec: RunSpec):
@@ -295,5 +325,5 @@ def validate_run(plan: SweepPlan, spec: RunSpec):
 
 
 __all__ = ["SweepDef", "RunSpec", "SweepPlan", "load_sweep", "validate_run", "run_name",
-           "planned_digest",
+           "planned_digest", "start_state_digest", "with_identity",
            "ALWAYS", "DEFAULT_ANALYSES"]

@@ -268,12 +268,12 @@ def ledger_dir(plan: SweepPlan, out_dir: Path, ledger: str | Path | None) -> Pat
 def _with_digests(plan: SweepPlan) -> SweepPlan:
     from dataclasses import replace
 
-    from plaiting.sweep.plan import planned_digest, validate_run
+    from plaiting.sweep.plan import validate_run, with_identity
 
     if all(r.scenario_sha256 for r in plan.runs):
         return plan
-    runs = [r if r.scenario_sha256 else
-            replace(r, scenario_sha256=planned_digest(validate_run(plan, r))) for r in plan.runs]
+    runs = [r if r.scenario_sha256 else with_identity(r, validate_run(plan, r))
+            for r in plan.runs]
     return replace(plan, runs=runs)
 
 
@@ -296,8 +296,8 @@ def _refuse_changed(verdicts, led: Path) -> None:
         return
     names = ", ".join(f"{v.name} ({v.why})" for v in bad[:3]) + (
         f" and {len(bad) - 3} more" if len(bad) > 3 else "")
-    raise InputError(f"{len(bad)} of {len(verdicts)} runs were made from another scenario or "
-                     "seed than the sweep plans", f"{names}; ledger {led}",
+    raise InputError(f"{len(bad)} of {len(verdicts)} runs were made from another scenario, "
+                     "seed or start state than the sweep plans", f"{names}; ledger {led}",
                      "add --redo-changed to run them again (replacing their run files and, "
                      "when done, their entries), or restore the sweep file; "
                      "jbox sweep --check lists every run")
