@@ -1,8 +1,10 @@
 """Outputs are claimed before they are written: nothing a user has is lost to a new command.
 
 Every command that writes a file checks it first (:func:`check_new_output`): an ``-o`` that
-is a directory, in a missing or read-only folder, or the same file as one of the command's
-inputs (``os.path.samefile``: also another name of it) is refused whatever ``--force``
+is a directory, in a missing or read-only folder, the same file as one of the command's
+inputs (``os.path.samefile``: also another name of it), or that exists and is not a regular
+file (a character or block device such as ``/dev/null``, a FIFO, a socket: replacing one
+would take it from every other program that uses it) is refused whatever ``--force``
 says; an existing output is refused without ``--force``, and for a run so are a killed
 run's ``RUN.h5.partial`` and ``RUN.h5.ckpt``, which ``jbox resume`` can still continue.
 While it writes, the command holds the output's writer lock (:func:`claim`, see
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
@@ -21,6 +24,18 @@ from dem.io.lock import LockedError, writer_lock
 from plaiting.errors import InputError
 
 RUN_SIDE_FILES = (".partial", ".ckpt")  # what a killed run leaves beside RUN.h5
+SPECIAL = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+           (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
+
+
+def special_kind(path: str | Path) -> str | None:
+    """What ``path`` is when it exists and is neither a regular file, a directory nor a
+    symlink (a link itself is replaced by --force, never its target); else None."""
+    try:
+        mode = os.lstat(path).st_mode
+    except (OSError, ValueError):
+        return None
+    return next((what for test, what in SPECIAL if test(mode)), None)
 
 
 def _same(a: str | Path, b: str | Path) -> bool:
@@ -43,6 +58,12 @@ def check_new_output(path: str, inputs: Iterable[str | Path] = (), *, force: boo
         if src is not None and (_same(p, src) or (run_file and _same(f"{p}.partial", src))):
             raise InputError("output is the same file as an input", f"{where}, input {src}",
                              "write to another name (--force never overwrites an input)")
+    for name in [p, *(Path(f"{p}{s}") for s in RUN_SIDE_FILES if run_file)]:
+        kind = special_kind(name)
+        if kind:
+            raise InputError(f"output is {kind}, not a regular file",
+                             where if name == p else f"{where}, {name}",
+                             "give a file name (--force replaces regular files only)")
     if p.is_dir() and not folder:
         raise InputError("output is a directory", where, "give a file name, e.g. "
                          f"{p / 'run.h5'}" if run_file else "give a file name")

@@ -609,9 +609,12 @@ def run_file(scenario: str | os.PathLike, out: str | os.PathLike, set=None, *,  
     ``run.seed`` and ``run.sim_time_s``; ``force``: overwrite ``out``; ``progress``: a bar.
     """
     from plaiting.errors import InputError
+    from plaiting.outputs import check_new_output
 
     model = load_model(scenario, set, seed=seed, sim_time_s=sim_time_s)
     out = os.fspath(out)
+    # what --force never overrides: an input, a directory, a device, FIFO or socket
+    check_new_output(out, [scenario], force=True, flag="out", run_file=True)
     if os.path.exists(out) and not force:
         raise InputError("output exists", out, "choose another name or pass force=True")
     if os.path.exists(out + ".partial"):

@@ -541,16 +541,19 @@ def read_toml(p: Path, what: str) -> tuple[dict, str]:
     """A TOML file's tables and text; missing, unreadable or malformed files are one-line
     InputErrors naming ``what`` the file is (scenario, sweep)."""
     where = str(p)
+    if "\0" in where:
+        raise InputError(f"{what} path holds a NUL byte", where.replace("\0", "\\0"),
+                         "give the path as plain text")
     try:
         with open(p, "rb") as fh:
             data = fh.read(MAX_FILE_BYTES + 1)
         if len(data) > MAX_FILE_BYTES:
             raise InputError(f"{what} file is over {MAX_FILE_BYTES / 1e6:g} MB", where,
                              f"a {what} is a few kB of TOML: check the file")
-        text = data.decode("utf-8")
+        text = data.decode("utf-8-sig")  # a byte-order mark some editors write is accepted
     except FileNotFoundError:
         raise InputError(f"{what} file not found", where, "check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: undecodable, or a NUL in the path
         raise InputError(f"cannot read {what} file ({exc.__class__.__name__})", where,
                          "check the file is readable TOML text") from None
     try:
@@ -586,6 +589,9 @@ def _read_raw(p: Path, depth: int = 0) -> dict:
         return raw
     if not isinstance(base, str):
         raise InputError(f"invalid base = {clip(base)}", where, "give the base scenario's path")
+    if "\0" in base:  # open() would raise ValueError
+        raise InputError("invalid base: the path holds a NUL byte", where,
+                         "give the base scenario's path as plain text")
     if depth >= 8:
         raise InputError("base scenarios nest too deep", where, "check for a cycle of bases")
     merged = _read_raw(p.parent / base, depth + 1)

@@ -197,3 +197,27 @@ def test_fuzzed_values_validate_or_refuse_in_one_line(edits):
         for v in section.model_dump().values():
             assert not isinstance(v, float) or math.isfinite(v)
     assert 0 <= scn.run.seed < 2**63
+
+
+def test_nul_byte_in_base_is_one_line(tmp_path, capsys):
+    p = tmp_path / "v.toml"
+    p.write_text('base = "def\\u0000ault.toml"\n[run]\nsim_time_s = 0.1\n')
+    line = _refused(capsys, ["run", str(p), "-o", str(tmp_path / "r.h5")], "NUL", str(p))
+    assert "base" in line
+    assert not (tmp_path / "r.h5").exists()
+
+
+def test_nul_byte_in_the_scenario_path_is_one_line(tmp_path, capsys):
+    _refused(capsys, ["model1d", str(tmp_path / "a\0b.toml")], "NUL")
+
+
+def test_utf8_byte_order_mark_is_accepted(small_scenario, tmp_path):
+    from plaiting.scenario import load
+
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + small_scenario.read_bytes())
+    assert load(p) == load(small_scenario)
+    v = tmp_path / "v.toml"  # a variant with a BOM over a base with one
+    v.write_bytes(b"\xef\xbb\xbf" + b'base = "bom.toml"\n[run]\nsim_time_s = 0.5\n')
+    assert load(v).run.sim_time_s == 0.5
+    assert load(v).jbox == load(small_scenario).jbox
