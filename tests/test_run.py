@@ -33,7 +33,10 @@ def small_run(tmp_path_factory):
 
 def test_layout_read_back_with_plain_h5py(small_run):
     with h5py.File(small_run, "r") as f:
-        assert f.attrs["schema_version"] == 2  # 2: checksums, /tow covers every id
+        # 2: checksums, /tow covers every id; 3: every attribute checksummed, series named
+        assert f.attrs["schema_version"] == 3
+        assert json.loads(f.attrs["series_names"])[0] == "time_s"
+        assert len(f.attrs["attrs_sha256"]) == 64 and len(f.attrs["meta_sha256"]) == 64
         assert f.attrs["status"] == "complete"
         scn = tomllib.loads(f.attrs["scenario_toml"])
         assert scn["jbox"]["width_m"] == 0.15 and scn["solver"]["iterations"] == 10

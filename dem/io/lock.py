@@ -74,7 +74,8 @@ def acquire(output: str) -> int:
             break
         os.close(fd)
     os.ftruncate(fd, 0)
-    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    with contextlib.suppress(OSError):  # the pid is for messages: a full disk still locks
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
     _HELD[path] = [fd, 1]
     return fd
 

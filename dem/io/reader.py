@@ -8,31 +8,43 @@ contiguous and in step order, segment ids ascending within each frame); the per-
 ``/tow`` arrays cover every id (schema 2 on); and, with ``verify``, every dataset reads back
 in full, which makes HDF5 check the Fletcher-32 checksum of every chunk written with one
 (schema 2 on), so a flipped byte in a data region is an error here, not a wrong number
-later; the attributes fixed for the run are checked against ``meta_sha256``. Any failure
-is one :class:`RunFileError`: what is wrong, and how to fix it.
+later. The attributes are checked against their digests (:mod:`dem.io.digests`): the ones
+fixed for the run against ``meta_sha256`` (schema 2 on), every attribute against
+``attrs_sha256`` (schema 3 on); a missing digest is damage, never a check skipped. Every
+dataset the file promises (schema 3: ``series_names``, ``with_contacts``, ``tables``) must be
+there, and the attributes a command reports must be what the writer writes (``status`` one
+of its four words, ``steps`` a count, ``wall_s`` a duration, ``guards`` a JSON object). Any
+failure is one :class:`RunFileError`: what is wrong, and how to fix it.
 
 What cannot be checked: HDF5's earliest file format (the one runs write, so that a killed
 run stays readable) has no checksums on its own structures; a flipped byte there shows as
 an unreadable object, or lands where nothing is read (the numbers are then the same).
-Schema 1 files have no checksums at all.
+Schema 1 files have no checksums at all; in schema 2 files the attributes the run updates
+(status, steps, wall time, guards) are outside the checksum, so a plausible edit of those
+reads as a fact there.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tomllib
 
 import h5py
 import numpy as np
 
-from dem.io.runfile import FRAME_STATS, ROW_DATASETS, SCHEMA_VERSION, meta_digest
+from dem.io.digests import attrs_digest, meta_digest
+from dem.io.runfile import FRAME_STATS, ROW_DATASETS, SCHEMA_VERSION
 
-READABLE_SCHEMAS = (1, 2)
+READABLE_SCHEMAS = (1, 2, 3)
 assert SCHEMA_VERSION in READABLE_SCHEMAS
 FRAME_INDEX = ("time_s", "step", "start", "count")
 TOW_ARRAYS = ("laid_time_s", "arc_length_m", "pulled_time_s", "rest_angle_rad")
 READ_BLOCK_ROWS = 1 << 20  # rows read at a time when verifying (bounded memory)
 FIX = "give a run file written by 'jbox run' (a killed run's RUN.h5.partial works)"
+DAMAGED_FIX = "re-run the scenario, or restore the file"
+STATUSES = ("running", "complete", "interrupted", "failed")
 
 
 class RunFileError(Exception):
@@ -117,7 +129,7 @@ def schema_of(f: h5py.File, path: str) -> int:
 def _need(f: h5py.File, path: str, name: str) -> h5py.Dataset:
     obj = f.get(name)
     if not isinstance(obj, h5py.Dataset):
-        raise RunFileError(path, f"dataset /{name} is missing")
+        raise RunFileError(path, f"dataset /{name} is missing (the file is damaged)")
     return obj
 
 
@@ -129,12 +141,8 @@ def _read_all(ds: h5py.Dataset) -> None:
 def check(f: h5py.File, path: str, *, verify: bool = True) -> None:
     """Check an open run file's layout, index and (``verify``) checksums."""
     schema = schema_of(f, path)
-    if "meta_sha256" in f.attrs:
-        stored = f.attrs["meta_sha256"]
-        stored = stored.decode() if isinstance(stored, bytes) else str(stored)
-        if stored != meta_digest(f):
-            raise RunFileError(path, "its attributes fail their checksum (the file is damaged)",
-                               "re-run the scenario, or restore the file")
+    _check_digests(f, path, schema)
+    _check_reported(f, path)
     for attr in ("status", "scenario_toml"):
         if attr not in f.attrs:
             raise RunFileError(path, f"attribute '{attr}' is missing")
@@ -179,6 +187,8 @@ def check(f: h5py.File, path: str, *, verify: bool = True) -> None:
         if int(last.max()) >= n_tow.pop():
             raise RunFileError(path, "the /tow arrays do not cover every segment id")
     _need(f, path, "series/time_s")
+    if schema >= 3:
+        _check_promised(f, path)
     series = [ds for ds in f["series"].values() if isinstance(ds, h5py.Dataset)]
     if len({ds.shape[0] for ds in series}) != 1:
         raise RunFileError(path, "the /series arrays differ in length")
@@ -195,6 +205,62 @@ def check(f: h5py.File, path: str, *, verify: bool = True) -> None:
         del c
     if verify:
         _verify(f, path)
+
+
+def _text(v) -> str:
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def _check_digests(f: h5py.File, path: str, schema: int) -> None:
+    """The attribute checksums: present where the schema has them, and matching."""
+    for name, since, fn in (("meta_sha256", 2, meta_digest), ("attrs_sha256", 3, attrs_digest)):
+        if name not in f.attrs:
+            if schema >= since:
+                raise RunFileError(path, f"its attribute checksum {name} is missing (the file "
+                                   "is damaged or was edited)", DAMAGED_FIX)
+            continue
+        if _text(f.attrs[name]) != fn(f):
+            raise RunFileError(path, "its attributes fail their checksum (the file is damaged "
+                               "or was edited)", DAMAGED_FIX)
+
+
+def _check_reported(f: h5py.File, path: str) -> None:
+    """The root attributes commands report: what the writer writes, or damage."""
+    a = f.attrs
+    if "status" in a and _text(a["status"]) not in STATUSES:
+        raise RunFileError(path, f"attribute 'status' is {_text(a['status'])[:20]!r}, not one of "
+                           + ", ".join(STATUSES), DAMAGED_FIX)
+    if "steps" in a:
+        v = a["steps"]
+        if not isinstance(v, int | np.integer) or isinstance(v, bool | np.bool_) or int(v) < 0:
+            raise RunFileError(path, "attribute 'steps' is not a count of steps", DAMAGED_FIX)
+    if "wall_s" in a:
+        v = a["wall_s"]
+        if not isinstance(v, float | int | np.floating | np.integer) or not (
+                math.isfinite(float(v)) and float(v) >= 0):
+            raise RunFileError(path, "attribute 'wall_s' is not a duration", DAMAGED_FIX)
+    for name in ("guards", "versions", "series_names", "tables"):
+        if name not in a:
+            continue
+        try:
+            v = json.loads(_text(a[name]))
+        except (ValueError, RecursionError):
+            v = None
+        want = list if name == "series_names" else dict
+        if not isinstance(v, want):
+            raise RunFileError(path, f"attribute '{name}' is not JSON of the expected kind "
+                               "(damaged)", DAMAGED_FIX)
+
+
+def _check_promised(f: h5py.File, path: str) -> None:
+    """Schema 3: every dataset the file says it holds is there."""
+    for name in json.loads(_text(f.attrs.get("series_names", "[]"))):
+        _need(f, path, f"series/{name}")
+    if bool(f.attrs.get("with_contacts", False)) and "contacts" not in f:
+        raise RunFileError(path, "group /contacts is missing (the run recorded contacts)")
+    for table, columns in json.loads(_text(f.attrs.get("tables", "{}"))).items():
+        for col in columns:
+            _need(f, path, f"{table}/{col}")
 
 
 def _check_index(path: str, group: str, start: np.ndarray, count: np.ndarray, n: int) -> None:
@@ -223,7 +289,7 @@ def _verify(f: h5py.File, path: str) -> None:
     f.visititems(visit)
     if bad:
         raise RunFileError(path, f"data of /{bad[0]} fails its checksum or cannot be read "
-                           "(the file is damaged)", "re-run the scenario, or restore the file")
+                           "(the file is damaged)", DAMAGED_FIX)
 
 
 __all__ = ["RunFileError", "READABLE_SCHEMAS", "open_run", "check", "schema_of", "resolve"]

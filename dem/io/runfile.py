@@ -1,13 +1,17 @@
 """HDF5 run file: the versioned, documented layout every run writes and every tool reads.
 
-Layout, ``schema_version`` 2 (all SI; readable with plain h5py and nothing else)::
+Layout, ``schema_version`` 3 (all SI; readable with plain h5py and nothing else)::
 
     /                       attrs: schema_version (int), status ('running' | 'complete' |
                             'interrupted' | 'failed'), stop_reason (str), scenario_toml (str,
                             the validated scenario with every default filled in), seed (int),
                             versions (JSON str: the caller's package versions),
                             created_utc (str), checkpoint_interval_s (float: the
-                            caller's checkpoint spacing)
+                            caller's checkpoint spacing), series_names (JSON list: the
+                            /series datasets the file promises), with_contacts (bool),
+                            tables (JSON {group: [columns]}: the tables written so far),
+                            meta_sha256, attrs_sha256 (str: see dem.io.digests); at close
+                            also guards (JSON), steps (int), wall_s (float)
     /geometry               attrs: the scene's geometry scalars (the caller's names, in m)
     /geometry/walls/<part>  (K, 2) float64: polyline of the wall *face* (the surface the tow
                             touches), one dataset per wall part; attr ``part_index`` (int)
@@ -41,9 +45,12 @@ Layout, ``schema_version`` 2 (all SI; readable with plain h5py and nothing else)
 
 Every dataset carries HDF5's Fletcher-32 checksum (and no compression, see FILTERS),
 so a flipped byte in a data region is a read error (see :mod:`dem.io.reader`), not a wrong
-number; the root attribute ``meta_sha256`` (:func:`meta_digest`, rewritten at every flush)
-does the same for the attributes fixed for the run. Schema 1 files (no checksums, /tow one
-row short of the last frame's ids) are still read.
+number; the root attributes ``meta_sha256`` (the attributes fixed for the run) and
+``attrs_sha256`` (every attribute, schema 3 on), rewritten at every flush and at close, do
+the same for the attributes (:mod:`dem.io.digests`). Every dataset the layout promises
+(``series_names``, ``/contacts`` with ``with_contacts``, each group in ``tables``) must be
+there. Schema 2 files (no ``attrs_sha256``, no promise attributes) and schema 1 files (no
+checksums, /tow one row short of the last frame's ids) are still read.
 
 Per-frame and per-step datasets are chunked and resizable. The file is written under a
 temporary name (``<name>.partial``) and flushed after every frame, so a killed run leaves a
@@ -60,7 +67,9 @@ from dataclasses import dataclass
 import h5py
 import numpy as np
 
-SCHEMA_VERSION = 2
+from dem.io.digests import MUTABLE_ATTRS, attrs_digest, meta_digest  # noqa: F401 (re-exported)
+
+SCHEMA_VERSION = 3  # 3: every attribute checksummed, the promised datasets named
 # every dataset: checksums. No compression: a compressed chunk that changes size moves, and
 # HDF5 reuses its old space before the next flush, where a killed run's file still points
 # (the README gives the sizes and write times measured)
@@ -150,6 +159,9 @@ class RunFileWriter:
         f.attrs["created_utc"] = versions.get("created_utc", "")
         for k, v in (run_attrs or {}).items():
             f.attrs[k] = v
+        # what a reader must find (a dataset deleted later is damage, not "not recorded")
+        f.attrs["series_names"] = json.dumps(list(series_names))
+        f.attrs["with_contacts"] = bool(with_contacts)
         g = f.create_group("geometry")
         for k, v in geometry_attrs.items():
             g.attrs[k] = v
@@ -323,6 +335,9 @@ class RunFileWriter:
     def write_table(self, name: str, columns: dict[str, list]) -> None:
         """Write (replace) a small group of equal-length 1-D columns, e.g. controller actions."""
         g = self.f.require_group(name)
+        tables = json.loads(self.f.attrs.get("tables", "{}"))
+        tables[name] = sorted({*tables.get(name, []), *columns})
+        self.f.attrs["tables"] = json.dumps(tables, sort_keys=True)
         for k, v in columns.items():
             a = np.asarray(v, dtype=np.float64)
             if k in g:
@@ -335,8 +350,12 @@ class RunFileWriter:
         for name in self.series_names:
             _append(self.series[name], np.asarray(columns[name], dtype=np.float64))
 
-    def flush(self) -> None:
+    def _digests(self) -> None:
         self.f.attrs["meta_sha256"] = meta_digest(self.f)
+        self.f.attrs["attrs_sha256"] = attrs_digest(self.f)
+
+    def flush(self) -> None:
+        self._digests()
         self.f.flush()
         self.flushed = self.counts()  # what a failed later write is cut back to
         n = self.flushed["frames"]
@@ -346,33 +365,11 @@ class RunFileWriter:
         """Mark the run's status, close and rename to the final path; returns it."""
         self.f.attrs["status"] = status
         self.f.attrs["stop_reason"] = stop_reason
+        self._digests()
         self.f.flush()
         self.f.close()
         os.replace(self.tmp_path, self.path)
         return self.path
-
-
-MUTABLE_ATTRS = ("status", "stop_reason", "guards", "wall_s", "steps", "meta_sha256")
-
-
-def meta_digest(f: h5py.File) -> str:
-    """SHA-256 of the attributes fixed for the run (root, /geometry, /tow; not the ones the
-    run updates, :data:`MUTABLE_ATTRS`): the earliest HDF5 format checksums no metadata, so
-    a flipped byte in, say, the stored scenario would otherwise pass as a different run."""
-    import hashlib
-
-    h = hashlib.sha256()
-    for group in ("/", "geometry", "tow"):
-        g = f[group] if group in f else None
-        if g is None:
-            continue
-        for k in sorted(g.attrs):
-            if group == "/" and k in MUTABLE_ATTRS:
-                continue
-            v = g.attrs[k]
-            v = v.tolist() if isinstance(v, np.ndarray | np.generic) else v
-            h.update(f"{group}/{k}={v!r};".encode())
-    return h.hexdigest()
 
 
 def read_frame(f: h5py.File, index: int) -> dict:

@@ -6,9 +6,10 @@ in the last frame. ``stability``: the worst guard values the run saw (see dem.gu
 ``run``: steps, sim time, wall time and segment-steps per second.
 
 This module is the one entry point for the metrics of a run file: :func:`all_metrics` over an
-open file, :func:`analyse_run` over a path, :func:`stored_metrics` for the analysis a run file
-already holds. ``jbox analyse``, the sweep runner and the reports all go through it; the
-process analysers themselves run in :mod:`plaiting.analysis.process`.
+open file, :func:`analyse_run` over a path, :func:`stored_metrics` for the analysis stored
+beside a run file (used only while it matches the file). ``jbox analyse``, the sweep runner
+and the reports all go through it; the process analysers themselves run in
+:mod:`plaiting.analysis.process`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ import numpy as np
 from dem.io.runfile import read_frame
 
 ALWAYS = ("mass_balance", "stability", "run")  # run-level metrics every analysis has
+# the per-step series the analysers read; every jbox run file from schema 2 on has them (a
+# schema 3 file also names its series, and the reader checks those)
+SERIES_READ = ("time_s", "n_segments", "arm_x_m", "pull_force_N")
 
 
 def _last_frame(f: h5py.File) -> dict | None:
@@ -100,6 +104,7 @@ def all_metrics(f: h5py.File, process: set[str] | None = None) -> dict:
     from plaiting.analysis.process import process_metrics
     from plaiting.geometry import JBoxGeometry
 
+    _promised_series(f)
     g = f["geometry"].attrs
     region_of = JBoxGeometry.from_attrs(g).region_of if "width_m" in g else None
     out = {"mass_balance": mass_balance(f, region_of), "stability": stability(f),
@@ -107,6 +112,19 @@ def all_metrics(f: h5py.File, process: set[str] | None = None) -> dict:
     if process is None or process:
         out.update(process_metrics(f, process))
     return out
+
+
+def _promised_series(f: h5py.File) -> None:
+    """A series the analysers read that a schema 2 (or later) file lacks is damage, not a
+    series the run did not record."""
+    from dem.io.reader import RunFileError
+
+    if int(f.attrs.get("schema_version", 1)) < 2:
+        return
+    for name in SERIES_READ:
+        if not isinstance(f.get(f"series/{name}"), h5py.Dataset):
+            raise RunFileError(f.filename, f"dataset /series/{name} is missing (the file is "
+                               "damaged)", "re-run the scenario, or restore the file")
 
 
 def analyse_run(path, analyses=None) -> dict:
@@ -120,15 +138,9 @@ def analyse_run(path, analyses=None) -> dict:
 
 
 def stored_metrics(path, analyses) -> dict | None:
-    """The analysis stored in the run file at ``path`` when it covers ``analyses`` (else
-    None, also for an unreadable file)."""
-    try:
-        with h5py.File(path, "r") as f:
-            if "analysis" not in f or "metrics_json" not in f["analysis"]:
-                return None
-            raw = f["analysis/metrics_json"][()]
-    except OSError:
-        return None
-    m = json.loads(raw.decode() if isinstance(raw, bytes) else raw)
-    want = set(analyses) | set(ALWAYS)
-    return m if want <= set(m) else None
+    """The analysis stored beside the run file at ``path`` when it covers ``analyses`` and
+    still matches the file (else None, also for an unreadable file; see
+    :mod:`plaiting.analysis.stored`)."""
+    from plaiting.analysis.stored import stored_metrics as stored
+
+    return stored(path, analyses, ALWAYS)
