@@ -229,25 +229,47 @@ def cmd_analyse(args) -> int:
     if not args.store:
         res = analyse_file(args.run, args.only)
     else:
-        from plaiting.analysis.process import write_analysis
+        res = _analyse_and_store(args)
+        if isinstance(res, int):
+            return res
+    _print_metrics(res, args.json)
+    return 0
 
-        if args.run.endswith(".partial") or not os.access(args.run, os.W_OK):
-            raise InputError("cannot store the analysis in this file", args.run,
-                             "give a finished, writable run file, or leave out --store")
-        with claim(args.run, "run"):  # storing the results writes into the run file
-            res = analyse_file(args.run, args.only)
-            try:
-                write_analysis(args.run, res)
-            except (OSError, BlockingIOError):
-                sys.stderr.write(f"note: could not store the analysis in {args.run} "
-                                 "(open elsewhere?); printed only\n")
-    if args.json:
+
+def _print_metrics(res: dict, as_json: bool) -> None:
+    if as_json:
         from plaiting.jsonsafe import json_safe
 
         print(json.dumps(json_safe(res, finite=False), indent=2))
     else:
         print(format_metrics(res))
-    return 0
+
+
+def _analyse_and_store(args) -> dict | int:
+    """``analyse --store``: the metrics, stored beside the run file (never in it: see
+    plaiting.analysis.stored); a full disk prints them, says so in one line and is exit 1."""
+    from dem.io.space import is_disk_full
+    from plaiting.analysis.stored import analysis_path, identity_of, write_analysis
+
+    if args.run.endswith(".partial"):
+        raise InputError("cannot store the analysis of an unfinished run", args.run,
+                         f"resume it first ('jbox resume {args.run[:-8]}'), or leave out "
+                         "--store")
+    dest = analysis_path(args.run)
+    check_new_output(dest, [args.run], force=True, flag="--store")
+    with claim(args.run, "run"):  # no resume changes the run while it is analysed
+        res = analyse_file(args.run, args.only)
+        try:
+            write_analysis(args.run, res, identity_of(args.run))
+        except OSError as exc:
+            if not is_disk_full(exc):
+                raise
+            _print_metrics(res, args.json)
+            sys.stderr.write(f"error: {exc.strerror or exc} ({dest}): the analysis is printed "
+                             "but not stored, and the run file is unchanged; free some space "
+                             "and run it again\n")
+            return 1
+    return res
 
 
 def format_number(v) -> str:
@@ -508,13 +530,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     a = sub.add_parser("analyse", help="metrics of a run file", description=(
         "Metrics of a run: mass_balance, stability, run, and the process analysers. "
-        + TILT_HELP + ". The run file is only read, unless --store."))
+        + TILT_HELP + ". The run file is only read (also with --store)."))
     a.add_argument("run", help="run file (RUN.h5)")
     a.add_argument("--json", action="store_true", help="print JSON")
     a.add_argument("--only", nargs="+", metavar="NAME", help="only these analysers")
     a.add_argument("--store", action="store_true",
-                   help="store the results in the run file's /analysis group (reports and "
-                        "sweeps then reuse them)")
+                   help="store the results beside the run file, as RUN.h5.analysis.json "
+                        "(reports and sweeps reuse them while they match the run file; the "
+                        "run file itself is never written)")
     a.add_argument("--no-write", action="store_true", help=argparse.SUPPRESS)  # the default
     a.set_defaults(func=cmd_analyse)
 

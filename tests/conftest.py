@@ -162,6 +162,51 @@ def write_fake_run(path: str, close: bool = True) -> str:
     return path
 
 
+def as_schema(f: h5py.File, schema: int) -> None:
+    """Turn an open schema 3 run file into what the schema 2 (or 1) writer wrote: no
+    attrs_sha256 and no promise attributes; meta_sha256 over the fixed attributes (none in
+    schema 1)."""
+    from dem.io.digests import meta_digest
+
+    for k in ("attrs_sha256", "series_names", "with_contacts", "tables"):
+        if k in f.attrs:
+            del f.attrs[k]
+    f.attrs["schema_version"] = schema
+    if schema >= 2:
+        f.attrs["meta_sha256"] = meta_digest(f)
+    else:
+        del f.attrs["meta_sha256"]
+
+
+def reseal(f: h5py.File) -> None:
+    """Rewrite an open run file's digests after an edit (what a careful forger would do)."""
+    from dem.io.digests import attrs_digest, meta_digest
+
+    f.attrs["meta_sha256"] = meta_digest(f)
+    if "attrs_sha256" in f.attrs:
+        f.attrs["attrs_sha256"] = attrs_digest(f)
+
+
+def kill_loop(argv, check, n: int, seed: int, duration_s: float) -> list[str]:
+    """Start ``jbox ARGV`` ``n`` times and SIGKILL it at a random moment of its run
+    (uniform over 1.1 x ``duration_s``), calling ``check(i)`` after each; returns notes."""
+    import random
+
+    rng = random.Random(seed)
+    notes = []
+    for i in range(n):
+        delay = rng.uniform(0.0, 1.1 * duration_s)
+        p = subprocess.Popen([sys.executable, "-m", "plaiting.cli", *argv],
+                             env={**os.environ, "PYTHONPATH": os.getcwd()},
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        p.kill()
+        p.wait(timeout=120)
+        notes.append(f"kill {i} at {delay:.2f} s: rc {p.returncode}")
+        check(i)
+    return notes
+
+
 def kill_after_first_checkpoint(out, *run_args: str, env: dict | None = None,
                                 timeout_s: float = 60.0) -> None:
     """Start ``jbox run *run_args -o out`` in a subprocess and SIGKILL it as soon as
@@ -175,3 +220,36 @@ def kill_after_first_checkpoint(out, *run_args: str, env: dict | None = None,
         time.sleep(0.005)
     proc.kill()
     proc.communicate()
+
+
+# --- a small file system to fill -------------------------------------------------------------
+
+SMALL_FS_MB = 8
+
+
+@pytest.fixture
+def small_fs(tmp_path):
+    """An 8 MB tmpfs at ``tmp_path / "fs"`` (skipped where mounting is not allowed)."""
+    mnt = tmp_path / "fs"
+    mnt.mkdir()
+    try:
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={SMALL_FS_MB}m", "tmpfs",
+                            str(mnt)], capture_output=True, timeout=20)
+    except (OSError, subprocess.TimeoutExpired):
+        pytest.skip("cannot run mount here")
+    if r.returncode != 0:
+        pytest.skip("mounting a tmpfs is not allowed here")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=20)
+
+
+def fill_fs(mnt, free: int):
+    """Fill the file system at ``mnt`` up to ``free`` bytes left; returns the filler file."""
+    st = os.statvfs(mnt)
+    have = st.f_bavail * st.f_frsize
+    filler = mnt / "filler"
+    with open(filler, "wb") as fh:
+        fh.write(b"\0" * max(0, have - free))
+    return filler

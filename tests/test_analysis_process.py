@@ -184,15 +184,14 @@ def test_only_and_write_analysis(run_file, metrics):
     with pytest.raises(ValueError):
         with h5py.File(run_file, "r") as f:
             process_metrics(f, only={"nonsense"})
+    before = open(run_file, "rb").read()
     write_analysis(run_file, metrics)
-    write_analysis(run_file, metrics)  # replaces
-    with h5py.File(run_file, "r") as f:
-        g = f["analysis"]
-        back = json.loads(g["metrics_json"][()])
-        assert back["bed_tilt"]["deg_mean"] == metrics["bed_tilt"]["deg_mean"]
-        small = json.loads(g.attrs["metrics_json"])
-        assert "deg_series" not in small["bed_tilt"]
-        assert len(g["bed_tilt/deg_series"]) == len(metrics["bed_tilt"]["deg_series"])
+    path = write_analysis(run_file, metrics)  # replaces
+    assert open(run_file, "rb").read() == before  # beside the run file, never in it
+    with open(path) as fh:
+        back = json.load(fh)["metrics"]
+    assert back["bed_tilt"]["deg_mean"] == metrics["bed_tilt"]["deg_mean"]
+    assert len(back["bed_tilt"]["deg_series"]) == len(metrics["bed_tilt"]["deg_series"])
 
 
 def test_short_run_gives_nulls_with_reasons(tmp_path):

@@ -71,8 +71,9 @@ def test_analyse_has_the_json_keys_and_leaves_the_file_alone(small_run, capsys):
     assert m.to_dict().keys() == js.keys()
     assert _digest(small_run) == before
     plaiting.analyse(small_run, only=["bed_tilt"], store=True)
-    with h5py.File(small_run, "r") as f:
-        assert "analysis" in f
+    assert _digest(small_run) == before  # stored beside the run file
+    stored = json.loads(Path(f"{small_run}.analysis.json").read_text())
+    assert stored["metrics"]["bed_tilt"] == m.bed_tilt
 
 
 def test_set_reaches_the_scenario_and_load_run_gives_the_arrays(small_run):

@@ -1,8 +1,8 @@
 """A full disk stops a run cleanly: exit 1 and one line, every flushed frame still reads, no
 stray temporaries, and ``jbox resume`` finishes the run once there is room again.
 
-Needs a small tmpfs (``mount -t tmpfs``, so root or a user namespace); skipped where
-mounting is not allowed.
+Needs a small tmpfs (the ``small_fs`` fixture of conftest: ``mount -t tmpfs``, so root or a
+user namespace); skipped where mounting is not allowed.
 """
 
 from __future__ import annotations
@@ -16,35 +16,9 @@ import pytest
 
 from dem.io.reader import open_run
 from dem.io.runfile import read_frame
+from tests.conftest import fill_fs
 
-SIZE_MB = 8
 FREE_BYTES = 1_700_000  # room for part of the run below
-
-
-@pytest.fixture
-def small_fs(tmp_path):
-    mnt = tmp_path / "fs"
-    mnt.mkdir()
-    try:
-        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={SIZE_MB}m", "tmpfs",
-                            str(mnt)], capture_output=True, timeout=20)
-    except (OSError, subprocess.TimeoutExpired):
-        pytest.skip("cannot run mount here")
-    if r.returncode != 0:
-        pytest.skip("mounting a tmpfs is not allowed here")
-    try:
-        yield mnt
-    finally:
-        subprocess.run(["umount", "-l", str(mnt)], capture_output=True, timeout=20)
-
-
-def _fill(mnt, free: int):
-    st = os.statvfs(mnt)
-    have = st.f_bavail * st.f_frsize
-    filler = mnt / "filler"
-    with open(filler, "wb") as fh:
-        fh.write(b"\0" * max(0, have - free))
-    return filler
 
 
 def _jbox(*args, cwd=None):
@@ -54,7 +28,7 @@ def _jbox(*args, cwd=None):
 
 
 def test_full_disk_stops_cleanly_and_resumes(small_scenario, small_fs):
-    filler = _fill(small_fs, FREE_BYTES)
+    filler = fill_fs(small_fs, FREE_BYTES)
     out = small_fs / "r.h5"
     r = _jbox("run", str(small_scenario), "-o", str(out), "--sim-time", "6",
               "--set", "run.checkpoint_interval_s=0.5", "--quiet")

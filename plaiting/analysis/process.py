@@ -28,14 +28,12 @@ and, only when named in ``only`` (``jbox analyse --only fields``; a grid is larg
                        averaged after the fill (Gaussian kernel, see fields.py)
 
 Every number is finite or None; an object whose headline values are None carries a ``reason``.
-``only`` restricts the work to the named analysers. ``write_analysis`` stores a result in the
-run file's /analysis group: attr ``metrics_json`` (the scalars), dataset ``metrics_json`` (all
-of it), and each numeric list as a dataset /analysis/<key>/<name>.
+``only`` restricts the work to the named analysers. ``write_analysis`` stores a result beside
+the run file, with what it analysed (:mod:`plaiting.analysis.stored`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import tomllib
@@ -438,39 +436,9 @@ def _wall_parts(f: h5py.File) -> dict[int, str]:
     return {i: parts.get(i, f"part{i}") for i in range(n)}
 
 
-def _scalars(obj):
-    """The metrics without their lists (for the small JSON attribute)."""
-    if isinstance(obj, dict):
-        return {k: _scalars(v) for k, v in obj.items() if not isinstance(v, list)}
-    return obj
+def write_analysis(path: str, metrics: dict) -> str:
+    """Store ``metrics`` beside the run file (``RUN.h5.analysis.json``, never inside it: see
+    :mod:`plaiting.analysis.stored`); returns the path written."""
+    from .stored import write_analysis as store
 
-
-def _numeric_list(v) -> bool:
-    if not isinstance(v, list) or len(v) < 2:
-        return False
-    flat = v
-    if all(isinstance(x, list) for x in v):
-        if len({len(x) for x in v}) != 1:
-            return False
-        flat = [y for x in v for y in x]
-    return all(x is None or (isinstance(x, int | float) and not isinstance(x, bool)) for x in flat)
-
-
-def write_analysis(path: str, metrics: dict) -> None:
-    """Store ``metrics`` (from process_metrics) in the run file's /analysis group.
-
-    Opens ``path`` in append mode and replaces any earlier /analysis group.
-    """
-    with h5py.File(path, "a") as f:
-        if "analysis" in f:
-            del f["analysis"]
-        g = f.create_group("analysis")
-        g.attrs["metrics_json"] = json.dumps(_scalars(metrics), sort_keys=True)
-        g.create_dataset("metrics_json", data=json.dumps(metrics, sort_keys=True))
-        for key, obj in metrics.items():
-            if not isinstance(obj, dict):
-                continue
-            for name, v in obj.items():
-                if _numeric_list(v):
-                    arr = np.array(v, dtype=np.float64)  # None -> NaN
-                    g.require_group(key).create_dataset(name, data=arr)
+    return store(path, metrics)

@@ -6,7 +6,8 @@ run), or one sweep folder: a results ledger, a sweep folder with a ledger, or an
 only a summary table (:mod:`plaiting.report.sweep_pages`).
 ``plaiting.cli.build_parser`` calls :func:`add_report_parser` with its subparsers object.
 Bad input raises :class:`~plaiting.errors.InputError` (exit 2, one line) before anything is
-written.
+written. The report is built in ``OUT.partial/`` under OUT's writer lock and put in place
+when complete (:mod:`plaiting.report.place`), so a kill never leaves a half-written page.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from pathlib import Path
 
 from plaiting.analysis.tilt_stats import DEFAULT_THRESHOLD_DEG
 from plaiting.errors import InputError
-from plaiting.outputs import check_new_output
+from plaiting.outputs import check_new_output, claim
+from plaiting.report.place import building
 from plaiting.report.run_pages import check_run_file, write_run_report, write_runs_report
 from plaiting.sweep.ledger import find_ledger
 from plaiting.sweep.runner import SUMMARY_CSV, SUMMARY_PARQUET
@@ -59,15 +61,18 @@ def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAU
     if not dirs:
         for p in paths:  # every input whole and readable before the folder is made
             check_run_file(p)
-    out.mkdir(parents=True, exist_ok=True)
-    if dirs:
-        from plaiting.report.sweep_pages import write_sweep_report
+    with claim(output), building(out) as tmp:
+        if dirs:
+            from plaiting.report.sweep_pages import write_sweep_report
 
-        return write_sweep_report(dirs[0], out, threshold_deg, ledger=ledger,
-                                  include_stale=include_stale)
-    if len(paths) == 1:
-        return write_run_report(paths[0], out, threshold_deg, times)
-    return write_runs_report(paths, out, threshold_deg, times)
+            info = write_sweep_report(dirs[0], tmp, threshold_deg, ledger=ledger,
+                                      include_stale=include_stale)
+        elif len(paths) == 1:
+            info = write_run_report(paths[0], tmp, threshold_deg, times)
+        else:
+            info = write_runs_report(paths, tmp, threshold_deg, times)
+    info["index"] = str(out / Path(info["index"]).relative_to(tmp))
+    return info
 
 
 def cmd_report(args) -> int:

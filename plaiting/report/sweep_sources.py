@@ -17,9 +17,10 @@ The sweep report (:mod:`plaiting.report.sweep_pages`) works on a list of run dic
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
-from plaiting.analysis.run_metrics import analyse_run
+from plaiting.analysis.run_metrics import analyse_run, stored_metrics
 from plaiting.analysis.tilt_stats import tilt_stats
 from plaiting.sweep.runner import SWEEP_JSON, read_summary
 
@@ -101,18 +102,21 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
 
 
 def _tilt_series(path: Path) -> tuple[list, list, str | None]:
-    """(t, deg, reason) of a run file's bed tilt: stored analysis, else analysed now."""
-    import h5py
+    """(t, deg, reason) of a run file's bed tilt: its stored analysis while that matches the
+    file (:func:`plaiting.analysis.run_metrics.stored_metrics`), else analysed now."""
+    from dem.io.reader import RunFileError
 
-    try:
-        with h5py.File(path, "r") as f:
-            g = f.get("analysis/bed_tilt")
-            if g is not None and "deg_series_t" in g and "deg_series" in g:
-                return g["deg_series_t"][:].tolist(), g["deg_series"][:].tolist(), None
-    except OSError as exc:
-        return [], [], f"unreadable run file ({exc})"
-    bt = analyse_run(path, ["bed_tilt"]).get("bed_tilt", {})
-    return bt.get("deg_series_t") or [], bt.get("deg_series") or [], bt.get("reason")
+    bt = (stored_metrics(path, ["bed_tilt"]) or {}).get("bed_tilt")
+    if bt is None:
+        try:
+            bt = analyse_run(path, ["bed_tilt"]).get("bed_tilt", {})
+        except RunFileError as exc:
+            return [], [], f"unreadable run file ({exc.what})"
+
+    def nums(v):
+        return [math.nan if x is None else x for x in (v or [])]
+
+    return nums(bt.get("deg_series_t")), nums(bt.get("deg_series")), bt.get("reason")
 
 
 def runs_from_folder(d: Path, threshold: float) -> tuple[list[dict], list[str], dict, list[str]]:
