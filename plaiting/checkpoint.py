@@ -12,12 +12,16 @@ an uninterrupted run and one resumed from any of its checkpoints produce the sam
 copy, so it is part of the trajectory; the run file records it).
 A complete run deletes its checkpoint.
 
-File layout: a first line ``JBOXCKPT 2``, a second line of JSON (the run's identity, and the
-length and SHA-256 of the pickle), then the pickle. The identity is the scenario's digest
-(of the stored, validated TOML), the seed, the run file's schema and the package versions.
+File layout: a first line ``JBOXCKPT 2``, a second line of JSON (the run's identity, its
+progress, and the length and SHA-256 of the pickle), then the pickle. The identity is the
+scenario's digest (of the stored, validated TOML), the seed, the run file's schema and the
+package versions.
 Pickle runs code while it loads, so nothing is unpickled before the header has matched the
 run file the checkpoint lies beside and the pickle's hash has matched the header: a garbage,
-truncated or foreign file is a :class:`CheckpointError` (exit 2), never a load.
+truncated or foreign file is a :class:`CheckpointError` (exit 2), never a load. The header
+also records the run's progress (its step, the frames flushed and the digest of their
+index): a checkpoint is resumed only into a run file that holds those very frames, so a
+same-scenario checkpoint of a sibling run that got further is refused.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import pickle
 from dataclasses import dataclass
 
 from dem.guards import GuardState
+from dem.io.digests import frames_digest
 from dem.io.space import ensure_free
 from plaiting.scene import Scene
 
@@ -83,14 +88,24 @@ def identity(attrs) -> dict:
     }
 
 
-def save(run_path: str, ck: Checkpoint, attrs) -> Checkpoint:
+def progress(f, ck: Checkpoint) -> dict:
+    """How far the run file ``f`` was when ``ck`` was made: its step, the frames flushed
+    and the digest of their index (what resume requires of the file it continues)."""
+    n = int(ck.counts["frames"])
+    return {"step": int(ck.step), "frames": n, "frames_sha256": frames_digest(f, n)}
+
+
+def save(run_path: str, ck: Checkpoint, attrs, run_file=None) -> Checkpoint:
     """Write ``ck`` atomically beside the run file whose root attributes are ``attrs``;
-    returns the restored copy the run must continue from. A full disk raises
+    returns the restored copy the run must continue from. ``run_file``: the open run file,
+    whose frames the header's progress records (:func:`progress`). A full disk raises
     :class:`dem.io.space.DiskFullError` before anything is written; any failure leaves the
     previous checkpoint in place and no temporary behind."""
     blob = pickle.dumps(ck, protocol=pickle.HIGHEST_PROTOCOL)
     head = json.dumps({"identity": identity(attrs), "nbytes": len(blob),
-                       "sha256": hashlib.sha256(blob).hexdigest()}, sort_keys=True)
+                       "sha256": hashlib.sha256(blob).hexdigest(),
+                       **({"progress": progress(run_file, ck)} if run_file is not None else {})},
+                      sort_keys=True)
     data = MAGIC + head.encode() + b"\n" + blob
     tmp = ckpt_path(run_path) + ".tmp"
     ensure_free(os.path.dirname(os.path.abspath(run_path)), len(data), "a checkpoint")
@@ -147,6 +162,7 @@ def check_identity(run_path: str, f, current_versions: dict | None = None) -> No
     if have.get("versions") != want["versions"]:
         raise CheckpointError(path, "it belongs to another run (written by other package "
                               "versions than the run file)", "run it again with --force")
+    check_progress(run_path, f, head)
     if current_versions is not None:
         now = {k: str(current_versions.get(k, "")) for k in VERSION_KEYS}
         diff = [k for k in VERSION_KEYS if now[k] != want["versions"][k]]
@@ -155,6 +171,24 @@ def check_identity(run_path: str, f, current_versions: dict | None = None) -> No
             raise CheckpointError(path, f"written with {k} {want['versions'][k]}, this is "
                                   f"{k} {now[k]}", f"resume with {k} {want['versions'][k]}, "
                                   "or run it again with --force")
+
+
+def check_progress(run_path: str, f, head: dict) -> None:
+    """Refuse a checkpoint that was not made from the frames the run file ``f`` holds: one
+    that is ahead of it (a sibling run's, further on), or made after other frames."""
+    path = ckpt_path(run_path)
+    prog = head.get("progress")
+    fix = "resume each run only with its own checkpoint, or run it again with --force"
+    if not isinstance(prog, dict) or not isinstance(prog.get("frames"), int):
+        raise CheckpointError(path, "it does not record which frames it was made after "
+                              "(an earlier jbox wrote it)", "run it again with --force")
+    n, have = prog["frames"], f["frames/time_s"].shape[0]
+    if have < n:
+        raise CheckpointError(path, f"it is ahead of the run file (made after frame {n}, at "
+                              f"step {prog.get('step')}; the file holds {have} frames)", fix)
+    if frames_digest(f, n) != prog.get("frames_sha256"):
+        raise CheckpointError(path, f"the {n} frames it was made after are not the run "
+                              "file's", fix)
 
 
 def load(run_path: str) -> Checkpoint:

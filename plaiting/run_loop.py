@@ -318,7 +318,8 @@ def _checkpoints(lp: _LoopState, step: int) -> None:
         return
     wall = lp.wall_before_s + time.perf_counter() - lp.t_wall0
     ck = checkpoint.save(lp.writer.path, checkpoint.Checkpoint(
-        lp.scene, step, lp.guards, wall, lp.writer.counts()), lp.writer.f.attrs)
+        lp.scene, step, lp.guards, wall, lp.writer.counts()), lp.writer.f.attrs,
+        run_file=lp.writer.f)
     lp.scene, lp.guards = ck.scene, ck.guards
     if lp.scene.model.scenario.run.keep_states:
         _keep_state(lp.writer, step * lp.dt)
@@ -615,6 +616,9 @@ def run_file(scenario: str | os.PathLike, out: str | os.PathLike, set=None, *,  
     out = os.fspath(out)
     # what --force never overrides: an input, a directory, a device, FIFO or socket
     check_new_output(out, [scenario], force=True, flag="out", run_file=True)
+    from plaiting.run_size import check_fits
+
+    check_fits(model, out, f"out {out}")
     if os.path.exists(out) and not force:
         raise InputError("output exists", out, "choose another name or pass force=True")
     if os.path.exists(out + ".partial"):

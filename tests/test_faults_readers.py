@@ -5,6 +5,7 @@ that reads one, is exit 2 and one line ``error: <file> is not a readable jbox ru
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -226,3 +227,57 @@ def test_sigint_at_any_moment_is_one_line_and_130(small_scenario, tmp_path, dela
         assert f"jbox resume {out}" in lines[0]
     else:
         assert "cannot be resumed" in lines[0]
+
+
+def _ckpt_step(ck) -> int | None:
+    from plaiting.checkpoint import read_header
+
+    try:
+        return read_header(str(ck)[: -len(".ckpt")])[0]["progress"]["step"]
+    except Exception:  # noqa: BLE001 - being rewritten
+        return None
+
+
+def test_resume_refuses_a_sibling_checkpoint_that_is_ahead(runs, tmp_path, capsys):
+    """Same scenario and seed, a checkpoint further on than this run's .partial."""
+    out = _copy_killed(runs, tmp_path)
+    sib = tmp_path / "sib"
+    sib.mkdir()
+    sib_run = _copy_killed(runs, sib)
+    first = _ckpt_step(f"{sib_run}.ckpt")
+    p = _jbox("resume", str(sib_run), "--quiet")  # the sibling goes on, then is killed
+    t0 = time.time()
+    while (_ckpt_step(f"{sib_run}.ckpt") or first) <= first and time.time() - t0 < 120:
+        time.sleep(0.005)
+    p.kill()
+    p.communicate()
+    assert _ckpt_step(f"{sib_run}.ckpt") > first
+    shutil.copyfile(f"{sib_run}.ckpt", f"{out}.ckpt")
+    before = (tmp_path / "r.h5.partial").read_bytes()
+    assert main(["resume", str(out)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "is ahead of the run file" in line and "its own checkpoint" in line, line
+    assert (tmp_path / "r.h5.partial").read_bytes() == before
+
+
+def test_resume_refuses_a_checkpoint_made_after_other_frames(runs, tmp_path, capsys):
+    out = _copy_killed(runs, tmp_path)
+    with h5py.File(f"{out}.partial", "r+") as f:
+        t = f["frames/time_s"][:]
+        t[0] += 1e-3  # the same number of frames, not the same frames
+        f["frames/time_s"][:] = t
+    assert main(["resume", str(out)]) == 2
+    assert "frames it was made after are not the run file's" in _one_line(
+        capsys.readouterr().err)
+
+
+def test_resume_refuses_a_checkpoint_without_progress(runs, tmp_path, capsys):
+    out = _copy_killed(runs, tmp_path)
+    ck = tmp_path / "r.h5.ckpt"
+    data = ck.read_bytes()
+    magic, head, blob = data.split(b"\n", 2)
+    h = json.loads(head)
+    del h["progress"]
+    ck.write_bytes(magic + b"\n" + json.dumps(h).encode() + b"\n" + blob)
+    assert main(["resume", str(out)]) == 2
+    assert "does not record which frames" in _one_line(capsys.readouterr().err)
