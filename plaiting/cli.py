@@ -123,6 +123,9 @@ def cmd_run(args) -> int:
         if os.path.abspath(args.rerun) == os.path.abspath(args.output):
             raise InputError("--rerun is the run file", f"--rerun {args.rerun}",
                              "give the recording its own name (RUN.rrd)")
+    from plaiting.run_size import check_fits
+
+    check_fits(model, args.output, f"-o {args.output}")  # before the first step
     with claim(args.output):
         # checked again under the lock: another run may have made them meanwhile
         check_new_output(args.output, inputs, force=args.force, run_file=True)
