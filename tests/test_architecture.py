@@ -28,6 +28,8 @@ LAYERS = [
     ("plaiting.api", 7), ("plaiting.model1d.cli", 7), ("plaiting.towline.cli", 7),
     ("plaiting.continuum.cli", 7),
     ("plaiting.bench.faults", 7),  # drives the commands to break them
+    ("plaiting.bench.faults_writes", 7),  # its families of the writes after a run
+    ("plaiting.bench.fault_tools", 7),  # what the two share: the table, running jbox
     ("plaiting.cli", 7), ("plaiting.sweep.cli", 7), ("plaiting.report.cli", 7),
     ("plaiting.validation.cli", 7),
     ("plaiting.report", 6),

@@ -229,29 +229,30 @@ def test_sigint_at_any_moment_is_one_line_and_130(small_scenario, tmp_path, dela
         assert "cannot be resumed" in lines[0]
 
 
-def _ckpt_step(ck) -> int | None:
+def _ckpt_frames(ck) -> int:
     from plaiting.checkpoint import read_header
 
     try:
-        return read_header(str(ck)[: -len(".ckpt")])[0]["progress"]["step"]
+        return read_header(str(ck)[: -len(".ckpt")])[0]["progress"]["frames"]
     except Exception:  # noqa: BLE001 - being rewritten
-        return None
+        return 0
 
 
 def test_resume_refuses_a_sibling_checkpoint_that_is_ahead(runs, tmp_path, capsys):
     """Same scenario and seed, a checkpoint further on than this run's .partial."""
     out = _copy_killed(runs, tmp_path)
+    with h5py.File(f"{out}.partial") as f:
+        mine = f["frames/time_s"].shape[0]
     sib = tmp_path / "sib"
     sib.mkdir()
     sib_run = _copy_killed(runs, sib)
-    first = _ckpt_step(f"{sib_run}.ckpt")
     p = _jbox("resume", str(sib_run), "--quiet")  # the sibling goes on, then is killed
     t0 = time.time()
-    while (_ckpt_step(f"{sib_run}.ckpt") or first) <= first and time.time() - t0 < 120:
+    while _ckpt_frames(f"{sib_run}.ckpt") <= mine and time.time() - t0 < 120:
         time.sleep(0.005)
     p.kill()
     p.communicate()
-    assert _ckpt_step(f"{sib_run}.ckpt") > first
+    assert _ckpt_frames(f"{sib_run}.ckpt") > mine
     shutil.copyfile(f"{sib_run}.ckpt", f"{out}.ckpt")
     before = (tmp_path / "r.h5.partial").read_bytes()
     assert main(["resume", str(out)]) == 2

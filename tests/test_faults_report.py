@@ -94,10 +94,11 @@ def test_force_over_an_old_report_and_into_a_full_folder(run_file, tmp_path, cap
     assert sorted(os.listdir(tmp_path)) == ["rep"]
 
 
-def test_moving_into_a_folder_puts_the_page_last(tmp_path):
-    new, out = tmp_path / "new", tmp_path / "out"
-    new.mkdir()
+def test_moving_into_a_folder_puts_the_page_last(tmp_path, monkeypatch):
+    out = tmp_path / "out"
     out.mkdir()
+    new = out / ".report.partial"
+    new.mkdir()
     for name in ("index.html", "a.png", "report.json"):
         (new / name).write_text(f"new {name}")
         (out / name).write_text(f"old {name}")
@@ -105,17 +106,23 @@ def test_moving_into_a_folder_puts_the_page_last(tmp_path):
     real = os.rename
 
     def spy(src, dst):
-        order.append((os.path.basename(src), os.path.basename(dst)))
+        order.append((os.path.basename(src), os.path.dirname(dst)))
         if os.path.basename(dst) == "index.html" and os.path.dirname(dst) == str(out):
             assert (out / "a.png").read_text() == "new a.png"  # figures first
         real(src, dst)
 
-    os.rename = spy
-    try:
-        put_in_place(new, out)
-    finally:
-        os.rename = real
-    assert order[1] == ("index.html", "index.html")  # the old page went away first
+    monkeypatch.setattr(os, "rename", spy)
+    put_in_place(new, out)
+    monkeypatch.undo()
+    assert order[0] == ("index.html", str(out / ".report.old"))  # the old page went first
+    assert order[-1] == ("index.html", str(out))  # the new one comes last
     assert {p.name: p.read_text() for p in out.iterdir()} == {
         n: f"new {n}" for n in ("index.html", "a.png", "report.json")}
-    assert sorted(os.listdir(tmp_path)) == ["out"]
+
+
+def test_report_into_the_current_folder(run_file, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.txt").write_text("mine")
+    assert main(["report", str(run_file), "-o", ".", "--quiet"]) == 0
+    assert _whole(tmp_path) and (tmp_path / "notes.txt").read_text() == "mine"
+    assert not [n for n in os.listdir(tmp_path) if "partial" in n or n.endswith(".old")]

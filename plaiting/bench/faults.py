@@ -1,7 +1,11 @@
 """Fault injection: kill runs at random moments, fill the disk, start two writers on one
 output, and feed every reader damaged files; print a table of the cases tried and handled.
 
-    python -m plaiting.bench.faults [--kills 8] [--flips 12] [--seed 1] [--keep DIR]
+    python -m plaiting.bench.faults [--kills 8] [--store-kills 30] [--report-kills 30]
+                                    [--flips 12] [--seed 1] [--keep DIR] [--only FAMILY ...]
+
+The families of the writes after a run (special outputs, analyse --store, report, stale
+results, inputs) are in :mod:`plaiting.bench.faults_writes`.
 
 "Handled" means what docs/cli.md promises: bad input is exit 2 and one line and touches no
 output; a kill, an interrupt or a full disk never loses a flushed frame and the run resumes
@@ -15,7 +19,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import hashlib
-import io
 import json
 import os
 import random
@@ -34,7 +37,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from plaiting.cli import main as jbox_main  # noqa: E402
+from plaiting.bench.fault_tools import (  # noqa: E402
+    ROWS,
+    inproc,
+    jbox,
+    one_line,
+    popen,
+    record,
+)
+
+FAMILIES = ("special", "store", "report", "stale", "inputs")  # plaiting.bench.faults_writes
 
 SMALL = textwrap.dedent("""
     [jbox]
@@ -61,44 +73,6 @@ SMALL = textwrap.dedent("""
     frame_interval_s = 0.25
     checkpoint_interval_s = 0.25
     """)
-
-ROWS: list[tuple[str, str, bool, str]] = []
-
-
-def record(family: str, case: str, ok: bool, note: str = "") -> None:
-    ROWS.append((family, case, bool(ok), note))
-    print(f"  {'ok ' if ok else 'BAD'} {family}: {case} {note}", file=sys.stderr, flush=True)
-
-
-def jbox(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "plaiting.cli", *args], capture_output=True,
-                          text=True, timeout=timeout, env=env)
-
-
-def popen(*args: str) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-m", "plaiting.cli", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def inproc(*args: str) -> tuple[int, str, str]:
-    """``jbox ARGS`` in this process (fast); returns (rc, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = jbox_main(list(args))
-        except SystemExit as exc:
-            rc = exc.code if isinstance(exc.code, int) else 1
-        except Exception as exc:  # a traceback is a failure to handle
-            rc = f"raised {exc.__class__.__name__}"
-    return rc, out.getvalue(), err.getvalue()
-
-
-def one_line(err: str) -> bool:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    return len(lines) == 1 and "Traceback" not in err and len(lines[0]) < 400
-
 
 def digest(path: Path) -> str:
     """Hash of every number a run file holds (frames, series, tow)."""
@@ -268,6 +242,16 @@ def _set(name, index, value):
     return fn
 
 
+def _resealed(fn):
+    def do(f):
+        from dem.io.digests import attrs_digest, meta_digest
+
+        fn(f)
+        f.attrs["meta_sha256"] = meta_digest(f)
+        f.attrs["attrs_sha256"] = attrs_digest(f)
+    return do
+
+
 def corruptions(rng: random.Random, n_flips: int, size: int) -> dict:
     c = {
         "truncated to 1/2": lambda p: os.truncate(p, size // 2),
@@ -292,6 +276,16 @@ def corruptions(rng: random.Random, n_flips: int, size: int) -> dict:
         "flip in series data": _flip_at(_chunk_offset("series/kinetic_energy_J", 801)),
         "scenario text damaged": _edit(lambda f: f.attrs.__setitem__("scenario_toml",
                                                                      "[run\nx=")),
+        "meta_sha256 deleted": _edit(lambda f: f.attrs.__delitem__("meta_sha256")),
+        "attrs_sha256 deleted": _edit(lambda f: f.attrs.__delitem__("attrs_sha256")),
+        "status edited": _edit(lambda f: f.attrs.__setitem__("status", "interrupted")),
+        "steps = 99999": _edit(lambda f: f.attrs.__setitem__("steps", 99999)),
+        "wall_s = -5": _edit(lambda f: f.attrs.__setitem__("wall_s", -5.0)),
+        "series/pull_force_N deleted": _edit(lambda f: f.__delitem__("series/pull_force_N")),
+        "guards not JSON, checksums rewritten": _edit(_resealed(
+            lambda f: f.attrs.__setitem__("guards", "{not json"))),
+        "steps = -5, checksums rewritten": _edit(_resealed(
+            lambda f: f.attrs.__setitem__("steps", -5))),
     }
     for i in range(n_flips):
         off = rng.randrange(0, 4096) if i % 2 == 0 else rng.randrange(0, size)
@@ -407,12 +401,15 @@ def same_file(work: Path, scn: Path) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kills", type=int, default=8)
+    ap.add_argument("--store-kills", type=int, default=30)
+    ap.add_argument("--report-kills", type=int, default=30)
     ap.add_argument("--flips", type=int, default=12)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--keep", metavar="DIR", help="work here and keep the files")
     ap.add_argument("--only", nargs="+", choices=["kill", "disk", "writers", "damaged",
-                                                  "checkpoint", "same"])
+                                                  "checkpoint", "same", *FAMILIES])
     a = ap.parse_args()
+    from plaiting.bench.faults_writes import steps as more_steps
     rng = random.Random(a.seed)
     work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="jbox-faults-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -424,7 +421,8 @@ def main() -> int:
              "writers": lambda: concurrent(work, scn),
              "damaged": lambda: damaged(work, scn, rng, a.flips),
              "checkpoint": lambda: checkpoints(work, scn),
-             "same": lambda: same_file(work, scn)}
+             "same": lambda: same_file(work, scn),
+             **more_steps(work, scn, rng, a.store_kills, a.report_kills)}
     try:
         for name, fn in steps.items():
             if a.only and name not in a.only:

@@ -1,13 +1,14 @@
 """A report is built in a temporary folder and put in place only when it is complete.
 
-``jbox report ... -o OUT`` writes every file into ``OUT.partial/`` first (under OUT's writer
+``jbox report ... -o OUT`` writes every file into a build folder first (under OUT's writer
 lock, :func:`plaiting.outputs.claim`); a kill, a full disk or a failing analysis there leaves
 OUT as it was (absent, or the previous report) and never a half-written ``index.html``. When
-the report is complete the folder is renamed to OUT in one step (OUT absent or an empty
-folder). Into a folder that already holds files (``--force`` over an older report, or a
-folder of the user's own) the files are moved one at a time with ``index.html`` taken away
-first and put back last, so an ``index.html`` that is there is always a whole page.
-A stale ``OUT.partial`` of a killed report is removed when the next report starts.
+OUT does not exist the build folder is ``OUT.partial/`` beside it, renamed to OUT in one step
+when complete. Into a folder that exists (``--force`` over an older report, an empty folder,
+or a folder of the user's own such as ``.``) the build folder is ``OUT/.report.partial/``
+and the files are moved from it one at a time, ``index.html`` taken away first and put back
+last, so an ``index.html`` that is there is always a whole page. A stale build folder of a
+killed report is removed when the next report starts.
 """
 
 from __future__ import annotations
@@ -23,12 +24,14 @@ from plaiting.errors import InputError
 INDEX = "index.html"
 
 
+INNER = ".report.partial"  # the build folder inside an existing OUT
+TRASH = ".report.old"  # what a report moved into OUT replaces, removed at the end
+
+
 def partial_of(out: Path) -> Path:
-    return out.with_name(out.name + ".partial")
-
-
-def _trash_of(out: Path) -> Path:
-    return out.with_name(out.name + ".old")
+    """The build folder of ``out``: beside it while it does not exist, else inside it."""
+    out = Path(os.path.abspath(out))
+    return out / INNER if out.is_dir() else out.with_name(out.name + ".partial")
 
 
 def _clear(p: Path, out: Path) -> None:
@@ -45,9 +48,11 @@ def building(out: Path) -> Iterator[Path]:
     """``with building(out) as tmp:`` write the report into ``tmp``; on a normal exit it is
     put in place as ``out``, on an exception ``tmp`` is removed and ``out`` left as it was.
     Call under ``out``'s writer lock."""
-    tmp, trash = partial_of(out), _trash_of(out)
+    out = Path(os.path.abspath(out))
+    tmp = partial_of(out)
     _clear(tmp, out)
-    _clear(trash, out)
+    if out.is_dir():
+        _clear(out / TRASH, out)
     tmp.mkdir()
     try:
         yield tmp
@@ -59,13 +64,10 @@ def building(out: Path) -> Iterator[Path]:
 
 def put_in_place(tmp: Path, out: Path) -> None:
     """Move the complete report ``tmp`` to ``out`` (see the module docstring)."""
-    try:
-        os.rename(tmp, out)  # out absent, or an empty folder: one step
+    if tmp.parent != out:  # out absent: one step
+        os.rename(tmp, out)
         return
-    except OSError:
-        if not out.is_dir():
-            raise
-    trash = _trash_of(out)
+    trash = out / TRASH
     trash.mkdir()
     if os.path.lexists(out / INDEX):  # from here on no page points at half-moved figures
         os.rename(out / INDEX, trash / INDEX)
