@@ -5,6 +5,7 @@ analyse output for people, keys, export, nearest-name hints."""
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 
 import h5py
@@ -103,8 +104,8 @@ def test_analyse_reads_only_and_prints_for_people(small_run, capsys):
         mantissa = num.lstrip("-").split("e")[0].replace(".", "").lstrip("0")
         assert len(mantissa) <= 4, f"{num}: more than 4 significant digits"
     assert main(["analyse", str(run), "--store", "--only", "bed_tilt"]) == 0
-    with h5py.File(run, "r") as f:
-        assert "analysis" in f
+    assert hashlib.sha256(run.read_bytes()).hexdigest() == before  # stored beside it
+    assert "bed_tilt" in json.loads((small_run / "r.h5.analysis.json").read_text())["metrics"]
 
 
 def test_format_number_digits():

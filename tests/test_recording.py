@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -141,15 +140,13 @@ def test_recording_read_back_matches_run_file(tmp_path):
     assert rr.chunk.RrdReader(rrd).blueprints()
 
 
-def test_analysis_group_in_run_file_and_none(tmp_path):
+def test_stored_analysis_beside_the_run_file_and_none(tmp_path):
+    from plaiting.analysis.stored import write_analysis
+
     h5 = write_fake_run(str(tmp_path / "run.h5"))
     info = record_from_runfile(h5, str(tmp_path / "a.rrd"))
     assert info["analysis_series"] == []
-    with h5py.File(h5, "a") as f:
-        g = f.create_group("analysis")
-        g.attrs["json"] = json.dumps(
-            {"inner_gap": {"max_m_series_t": [0, 1], "max_m_series": [0.0, 0.01]}}
-        )
+    write_analysis(h5, {"inner_gap": {"max_m_series_t": [0, 1], "max_m_series": [0.0, 0.01]}})
     info = record_from_runfile(h5, str(tmp_path / "b.rrd"))
     assert info["analysis_series"] == ["inner_gap_max_m"]
     assert "/series/tilt_gap/inner_gap_max_m" in {c.entity_path for c in _chunks(info["rrd_path"])}

@@ -2,8 +2,8 @@
 
 The sweep folder is made in-process (run_one per run, no Dask) from 0.5 s runs of the small
 scenario, which never form an outlet bed: the report must say so. Then synthetic tilt series
-are written into the run files' /analysis/bed_tilt, so the statistics and intervals are
-checked against numbers known in advance.
+are written into the runs' stored analyses (beside each run file), so the statistics and
+intervals are checked against numbers known in advance.
 """
 
 from __future__ import annotations

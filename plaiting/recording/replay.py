@@ -4,8 +4,9 @@
 a :class:`plaiting.recording.recorder.Recorder`: every stored frame, the per-step series from
 ``/series`` (with ``step`` interpolated from the frames' time/step pairs) and the per-frame
 solver stats from ``/frames``. A run still marked ``running`` (the ``.partial`` file of a
-killed run) is read as far as it was flushed. Analysis results, from the run file's
-``/analysis`` group or passed in (the ``jbox analyse --json`` object), add their series:
+killed run) is read as far as it was flushed. Analysis results, stored beside the run file
+(``jbox analyse --store``, used while it matches the file: :mod:`plaiting.analysis.stored`)
+or passed in (the ``jbox analyse --json`` object), add their series:
 every ``<field>_series`` with a ``<field>_series_t`` beside it under a top-level key becomes
 the series ``<key>_<field>`` (e.g. ``bed_tilt.deg_series`` -> ``bed_tilt_deg``). An optional
 ``overlays`` key gives per-frame scene overlays: ``time_s`` (G,) and any of ``bed_points``,
@@ -17,7 +18,6 @@ the series ``<key>_<field>`` (e.g. ``bed_tilt.deg_series`` -> ``bed_tilt_deg``).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -30,20 +30,6 @@ from dem.io.h5open import open_runfile
 from dem.io.runfile import FRAME_STATS
 from plaiting.recording.overlays import make_frame_overlays
 from plaiting.recording.recorder import Recorder
-
-
-def _h5_to_dict(g: h5py.Group) -> dict:
-    """A group as nested dicts: subgroups -> dicts, datasets -> arrays, attrs -> values; an
-    attribute ``json`` holding a JSON object is merged in."""
-    out: dict = {}
-    for k, v in g.attrs.items():
-        if k == "json":
-            out.update(json.loads(v))
-        else:
-            out[k] = v
-    for k, v in g.items():
-        out[k] = _h5_to_dict(v) if isinstance(v, h5py.Group) else v[()]
-    return out
 
 
 def analysis_series(analysis: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -109,6 +95,10 @@ def record_from_runfile(
     bed-tilt and inner-gap analysers on every frame to draw the bed surface, its tilt line and
     the gap (slower); ``analysis['overlays']``, when given, is used instead.
     """
+    if analysis is None:
+        from plaiting.analysis.stored import stored_metrics
+
+        analysis = stored_metrics(h5_path, [])
     f, tmp = open_runfile(h5_path)
     try:
         return _record(f, rrd_path, analysis, layer_period_s, overlays)
@@ -130,8 +120,6 @@ def _record(f: h5py.File, rrd_path: str, analysis: dict | None, layer_period_s, 
     n_frames = min(len(fr[k]) for k in ("time_s", "step", "start", "count"))
     frame_t = fr["time_s"][:n_frames]
     frame_step = fr["step"][:n_frames]
-    if analysis is None and "analysis" in f:
-        analysis = _h5_to_dict(f["analysis"])
     analysis = analysis or {}
     finite_laid = laid[np.isfinite(laid)]
     span = (
