@@ -194,7 +194,11 @@ class Simulation:
         """Close the run file (``complete`` at the scenario's end, else ``interrupted`` with
         a last frame, as ``jbox run`` does when stopped) and move it to ``path``. The
         simulation cannot step after this."""
+        from plaiting.outputs import check_new_output
+
         path = os.fspath(path)
+        # what force never overrides: a directory, a device, FIFO or socket
+        check_new_output(path, force=True, flag="save", run_file=False)
         if os.path.exists(path) and not force:
             raise InputError("output exists", path, "choose another name or pass force=True")
         if self._closed:

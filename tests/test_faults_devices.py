@@ -131,3 +131,18 @@ def test_force_replaces_a_symlink_to_a_device_not_the_device(small_scenario, tmp
     assert main(["run", str(small_scenario), "-o", str(out), "--force", *QUICK]) == 0
     assert stat.S_ISCHR(os.lstat(dev).st_mode)
     assert out.is_file() and not out.is_symlink()
+
+
+def test_simulation_save_refuses_a_fifo(small_scenario, tmp_path):
+    import plaiting
+    from plaiting.errors import InputError
+
+    out = tmp_path / "r.h5"
+    os.mkfifo(out)
+    sim = plaiting.Simulation(small_scenario)
+    try:
+        with pytest.raises(InputError, match="a FIFO"):
+            sim.save(out, force=True)
+    finally:
+        sim.close()
+    assert stat.S_ISFIFO(os.lstat(out).st_mode)

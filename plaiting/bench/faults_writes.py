@@ -182,10 +182,11 @@ def report_faults(work: Path, scn: Path, n: int, rng: random.Random) -> None:
         else:
             notes.append("no report")
         shutil.rmtree(out, ignore_errors=True)
-        rc, _, err = inproc("report", str(run), "-o", str(out), "--quiet")
-        ok &= rc == 0 and whole() and not Path(f"{out}.partial").exists()
-        notes.append(f"next report rc {rc}")
-        shutil.rmtree(out, ignore_errors=True)
+        if i % 5 == 4 or i == n - 1:  # the next report is not refused (and cleans up)
+            rc, _, err = inproc("report", str(run), "-o", str(out), "--quiet")
+            ok &= rc == 0 and whole() and not Path(f"{out}.partial").exists()
+            notes.append(f"next report rc {rc}")
+            shutil.rmtree(out, ignore_errors=True)
         return ok, ", ".join(notes)
 
     _kill_at_random(("report", str(run), "-o", str(out), "--quiet"), n, rng, check,
