@@ -64,12 +64,17 @@ def test_janssen_duct_coarse():
 
 @pytest.fixture(scope="module")
 def default_result():
+    # the scaled box from empty, the box these checks were written on. On the plant-regime
+    # box (the default since it starts from a packed state) the outlet's surface flux
+    # asymmetry is -0.011 and the tilt rate +0.03 deg/s: no clear tendency, and the
+    # half-flux difference and the fitted slope of a profile that is not monotonic can
+    # disagree in sign there (docs/continuum.md)
     from plaiting.continuum.answers import summarise
     from plaiting.continuum.jbox import solve
     from plaiting.continuum.params import params_from_scenario
     from plaiting.scenario import load
 
-    cp = params_from_scenario(load("scenarios/default.toml", COARSE))
+    cp = params_from_scenario(load("scenarios/scaled_box.toml", COARSE))
     sol = solve(cp)
     return cp, sol, summarise(cp, sol)
 
