@@ -73,8 +73,21 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kw)
 
     def error(self, message: str):  # one line, exit 2
+        m = _INVALID_CHOICE.match(message)
+        if m:  # an unknown command (or choice): the nearest names, as for scenario keys
+            from plaiting.errors import nearest
+
+            what = "unknown command" if m["arg"] == "command" else f"invalid {m['arg']}"
+            hint = nearest(m["name"], re.findall(r"'([^']*)'", m["choices"]))
+            sys.stderr.write(f"error: {what} '{m['name']}' ({self.prog}): {hint}\n")
+            raise SystemExit(2)
         sys.stderr.write(f"error: {message} ({self.prog}): see '{self.prog} --help'\n")
         raise SystemExit(2)
+
+
+# argparse's message for a value outside an argument's choices (the command included)
+_INVALID_CHOICE = re.compile(r"argument (?P<arg>\S+): invalid choice: '(?P<name>.*)' "
+                             r"\(choose from (?P<choices>.*)\)$")
 
 
 def _check_output(path: str, force: bool, flag: str = "-o") -> None:
@@ -490,9 +503,8 @@ def _add_common(p: argparse.ArgumentParser, top: bool) -> None:
     if "-v" not in have:
         p.add_argument("-v", "--verbose", action="count", help="more messages (debug)",
                        **({"default": 0} if top else d))
-    if "-q" not in have:
-        flags = ["-q"] if "--quiet" in have else ["-q", "--quiet"]
-        p.add_argument(*flags, action="store_true", dest="quiet",
+    if "-q" not in have:  # one meaning everywhere: no command adds a -q or --quiet of its own
+        p.add_argument("-q", "--quiet", action="store_true", dest="quiet",
                        help="warnings and errors only: no progress bar or summary",
                        **({"default": False} if top else d))
     if "--log" not in have:
@@ -660,10 +672,26 @@ def main(argv: list[str] | None = None) -> int:
                          " choose a writable path\n")
         return 2
     try:
-        return _dispatch(args)
+        code = _dispatch(args)
+        sys.stdout.flush()  # here, so a reader gone away is seen by the handler below
+        return code
+    except BrokenPipeError:
+        return _reader_gone()
     finally:
         if program:  # the command is over: a Ctrl-C while exiting must not change its status
             signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _reader_gone() -> int:
+    """The reader of stdout closed it (``jbox analyse RUN | head``): stop quietly, exit 141
+    as a program stopped by SIGPIPE does. stdout is pointed at /dev/null so the interpreter's
+    flush at exit finds no pipe to complain about."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor behind stdout (a captured stream)
+        pass
+    return 141
 
 
 def _dispatch(args) -> int:

@@ -477,13 +477,14 @@ def apply_overrides(raw: dict, overrides: list[str], where: str = "--set") -> di
     for item in overrides:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise InputError(
-                f"malformed override {clip(item)}", where, "write it as section.key=value"
+                f"malformed override {clip(item)}", f"{where} {clip(item)}",
+                "write it as section.key=value"
             )
         key, value = item.split("=", 1)
         section, name = key.strip().split(".", 1)
         valid = _known_sections()
         if section not in valid:
-            raise InputError(f"unknown section {clip(section)}", where,
+            raise InputError(f"unknown section {clip(section)}", f"{where} {clip(item)}",
                              nearest(section[:100], valid))
         out.setdefault(section, {})[name] = _parse_value(value.strip())
     return out
@@ -507,7 +508,8 @@ def _error_from_pydantic(err: ValidationError, where: str, raw: dict) -> InputEr
         else:
             model = SECTIONS.get(loc[0])
             cands = list(model.model_fields) if model else []
-        return InputError(f"unknown key {clip(key)}", where, nearest(loc[-1][:100], cands))
+        return _keyed(InputError(f"unknown key {clip(key)}", where,
+                                 nearest(loc[-1][:100], cands)), key)
     value = raw
     for p in loc:
         value = value.get(p) if isinstance(value, dict) else None
@@ -518,7 +520,14 @@ def _error_from_pydantic(err: ValidationError, where: str, raw: dict) -> InputEr
     fix = e["msg"].lower()
     if desc:
         fix += f" ({loc[-1]}: {desc})"
-    return InputError(f"invalid value for {key} = {clip(value)}", where, fix)
+    return _keyed(InputError(f"invalid value for {key} = {clip(value)}", where, fix), key)
+
+
+def _keyed(exc: InputError, key: str) -> InputError:
+    """``exc`` marked with the ``section.key`` it is about, so :func:`load` can name the
+    ``--set`` that gave the value instead of the file."""
+    exc.key = key
+    return exc
 
 
 def validate(raw: dict, where: str) -> ScenarioDef:
@@ -607,8 +616,20 @@ def load(path: str | Path, overrides: list[str] | None = None) -> ScenarioDef:
     """Read, override and validate a scenario file; raises InputError on any problem."""
     p = Path(path)
     raw = _read_raw(p)
-    raw = apply_overrides(raw, overrides or [], where=f"{p}, --set")
-    return validate(raw, str(p))
+    raw = apply_overrides(raw, overrides or [])
+    try:
+        return validate(raw, str(p))
+    except InputError as exc:  # a value a --set gave is blamed on that --set, not the file
+        item = _override_of(getattr(exc, "key", None), overrides or [])
+        if item is None:
+            raise
+        raise InputError(exc.what, f"--set {clip(item)}", exc.fix) from None
+
+
+def _override_of(key: str | None, overrides: list[str]) -> str | None:
+    """The last override that set ``key`` (``section.name``), or None."""
+    hits = [o for o in overrides if key and "=" in o and o.split("=", 1)[0].strip() == key]
+    return hits[-1] if hits else None
 
 
 def to_toml(scn: ScenarioDef) -> str:

@@ -17,12 +17,14 @@ import annotated_types as at
 
 from plaiting.scenario import SECTIONS
 
-# longest suffix first; a name's unit is the first that matches
+# a name's unit is the first suffix that matches, so a suffix stands before every shorter one
+# it ends with (_N_m_per_rad before _rad, _N_m before _m, _kg_per_m3 before _kg_per_m)
 _SUFFIX_UNITS = (
-    ("_m_per_min", "m/min"), ("_m_per_s", "m/s"), ("_kg_per_m", "kg/m"),
-    ("_per_deg_s", "1/(deg s)"), ("_per_deg", "1/deg"), ("_m2", "m²"), ("_kg", "kg"),
-    ("_hz", "Hz"), ("_deg", "deg"), ("_rad", "rad"), ("_N", "N"), ("_J", "J"), ("_m", "m"),
-    ("_s", "s"),
+    ("_N_m_per_rad", "N m/rad"), ("_m_per_min", "m/min"), ("_m_per_s", "m/s"),
+    ("_kg_per_m3", "kg/m³"), ("_kg_per_m", "kg/m"), ("_per_deg_s", "1/(deg s)"),
+    ("_per_deg", "1/deg"), ("_per_s", "1/s"), ("_N_m", "N m"), ("_m2", "m²"), ("_kg", "kg"),
+    ("_hz", "Hz"), ("_Pa", "Pa"), ("_deg", "deg"), ("_rad", "rad"), ("_N", "N"), ("_J", "J"),
+    ("_m", "m"), ("_s", "s"),
 )
 _NAMED_UNITS = {"bending_stiffness": "N m²", "seed": "", "iterations": "", "substeps": "",
                 "broad_phase": "", "damping": "1"}
@@ -35,8 +37,10 @@ def unit_of(name: str, annotation) -> str:
     for suffix, unit in _SUFFIX_UNITS:
         if name.endswith(suffix):
             return unit
-    if annotation is bool or "bool" in str(annotation) or "str" in str(annotation):
-        return ""  # flags, names and paths have no unit
+    args = getattr(annotation, "__args__", ())
+    if annotation is bool or "bool" in str(annotation) or "str" in str(annotation) or (
+            args and all(isinstance(a, str) for a in args)):
+        return ""  # flags, names, choices (a Literal) and paths have no unit
     return "1"
 
 

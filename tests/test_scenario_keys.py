@@ -29,6 +29,19 @@ def test_rows_carry_unit_default_and_range_from_the_schema():
     assert unit_of("max_force_N", float) == "N" and unit_of("noise_deg", float) == "deg"
 
 
+def test_compound_units_are_read_whole():
+    # a torque per angle is not an angle, a torque not a length, a gain per second not a time
+    rows = {r["key"]: r["unit"] for r in key_rows()}
+    assert rows["tow.crimp_stiffness_N_m_per_rad"] == "N m/rad"
+    assert rows["tow.crimp_yield_torque_N_m"] == "N m"
+    assert rows["tow.bend_yield_torque_N_m"] == "N m"
+    assert rows["level_control.ki_per_s"] == "1/s"
+    assert rows["model1d.rho_loose_kg_per_m3"] == "kg/m³"
+    assert rows["model1d.compaction_stress_Pa"] == "Pa"
+    # a choice among names has no unit
+    assert rows["tow.model"] == rows["puller.start"] == rows["model1d.density_law"] == ""
+
+
 def test_doc_matches_the_schema():
     assert DOC.read_text() == markdown(), (
         "docs/scenario-keys.md is out of date: python -m plaiting.scenario_keys > "

@@ -105,7 +105,6 @@ def add_report_parser(sub) -> None:
     r.add_argument("--include-stale", action="store_true",
                    help="sweep: count ledger entries made by code with another trajectory "
                         "fingerprint in the statistics (default: list them, leave them out)")
-    r.add_argument("--quiet", action="store_true", help="no summary")
     r.set_defaults(func=cmd_report)
 
 

@@ -83,7 +83,6 @@ def add_sweep_parser(sub) -> None:
     s.add_argument("--keep-stale", action="store_true",
                    help="skip runs whose entry matches but was made by code with another "
                         "trajectory fingerprint (default: run them again)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     s.set_defaults(func=cmd_sweep)
 
 
