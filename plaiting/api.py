@@ -113,9 +113,9 @@ def analyse(path: str | os.PathLike, only: list[str] | None = None, *,
     """Metrics of run file ``path`` (mass_balance, stability, run and the process
     analysers; ``only`` names a subset). The file is not changed unless ``store`` (then the
     result is written to its ``/analysis`` group, as ``jbox analyse --store`` does)."""
-    from plaiting.cli import analyse_file
+    from plaiting.metrics import analyse_run
 
-    res = analyse_file(os.fspath(path), only)
+    res = analyse_run(os.fspath(path), only, trim=True)
     if store:
         from plaiting.analysis.process import write_analysis
 

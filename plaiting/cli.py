@@ -90,35 +90,13 @@ _INVALID_CHOICE = re.compile(r"argument (?P<arg>\S+): invalid choice: '(?P<name>
                              r"\(choose from (?P<choices>.*)\)$")
 
 
-def _check_output(path: str, force: bool, flag: str = "-o") -> None:
-    """An output file that may be written (see :func:`plaiting.outputs.check_new_output`)."""
-    check_new_output(path, force=force, flag=flag)
-
-
 def _load_model(args):
-    from plaiting.model import compile_model
-    from plaiting.scenario import load
+    """The run's Model from the command's scenario, --set, --seed and --sim-time (the one
+    loader, :func:`plaiting.run_loop.load_model`, which plaiting.run uses too)."""
+    from plaiting.run_loop import load_model
 
-    overrides = list(args.set or [])
-    if getattr(args, "seed", None) is not None:
-        overrides.append(f"run.seed={args.seed}")
-    if getattr(args, "sim_time", None) is not None:
-        overrides.append(f"run.sim_time_s={args.sim_time}")
-    scn = load(args.scenario, overrides)
-    if scn.tow is None or scn.emitter is None:
-        raise InputError("a run needs [tow] and [emitter] sections", args.scenario,
-                         "add them, or use 'jbox validate' for validation scenes")
-    unused = sorted(scn.model_extra or {})  # a validation case's table: a run ignores it
-    if unused:
-        used = [k for k in type(scn).model_fields if getattr(scn, k) is not None]
-        raise InputError(f"section [{unused[0]}] is not used by a J-box run", args.scenario,
-                         f"remove it (a run uses {', '.join(used)})")
-    model = compile_model(scn)
-    from plaiting.provenance import versions
-    from plaiting.state import check_start
-
-    check_start(model, versions())  # a bad start state never touches the output
-    return model
+    return load_model(args.scenario, list(args.set or []), seed=getattr(args, "seed", None),
+                      sim_time_s=getattr(args, "sim_time", None))
 
 
 def cmd_run(args) -> int:
@@ -215,30 +193,11 @@ def cmd_resume(args) -> int:
 
 
 def analyse_file(path: str, only: list[str] | None = None) -> dict:
-    from plaiting.analysis.process import ANALYSERS, OPTIONAL_ANALYSERS
-    from plaiting.analysis.run_metrics import all_metrics
-    from plaiting.errors import nearest
+    """What ``jbox analyse [--only NAME ...]`` prints, as a dict
+    (:func:`plaiting.metrics.analyse_run`, the one entry point)."""
+    from plaiting.metrics import analyse_run
 
-    known = ["mass_balance", "stability", "run", *ANALYSERS, *OPTIONAL_ANALYSERS, "model1d"]
-    for name in only or []:
-        if name not in known:
-            raise InputError(f"unknown analyser '{name}'", "--only", nearest(name, known))
-    want_1d = not only or "model1d" in only
-    process = set(only) & {*ANALYSERS, *OPTIONAL_ANALYSERS} if only else None
-    if want_1d and process is not None:  # what the 1D comparison reads
-        process |= {"density_profile", "bed_tilt", "residence"}
-    with open_run(path) as f:
-        out = all_metrics(f, process)
-        if want_1d and "density_profile" in out:  # the 1D model's prediction beside the DEM's
-            from plaiting.model1d.beside import beside_dem
-
-            text = f.attrs.get("scenario_toml", "")
-            out["model1d"] = beside_dem(text.decode() if isinstance(text, bytes) else str(text),
-                                        out)
-    if only:
-        keep = set(only) | {"run"}
-        out = {k: v for k, v in out.items() if k in keep}
-    return out
+    return analyse_run(path, only, trim=True)
 
 
 def cmd_analyse(args) -> int:

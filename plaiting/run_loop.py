@@ -581,7 +581,11 @@ def _bed_reading(scene: Scene) -> dict:
 
 def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None,  # noqa: A002
                sim_time_s: float | None = None):
-    """Load, override, validate and compile a J-box scenario; returns the Model."""
+    """Load, override, validate and compile a J-box scenario; returns the Model.
+
+    The one loader of a run: ``jbox run``, ``plaiting.run`` and ``plaiting.Simulation`` refuse
+    the same things (a scenario without [tow] or [emitter], a validation case's section a run
+    would ignore, a start state of another box or tow) with the same one-line InputError."""
     from plaiting.errors import InputError
     from plaiting.model import compile_model
     from plaiting.scenario import load, overrides_from
@@ -595,6 +599,11 @@ def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None
     if scn.tow is None or scn.emitter is None:
         raise InputError("a run needs [tow] and [emitter] sections", str(scenario),
                          "add them, or use 'jbox validate' for validation scenes")
+    unused = sorted(scn.model_extra or {})  # a validation case's table: a run ignores it
+    if unused:
+        used = [k for k in type(scn).model_fields if getattr(scn, k) is not None]
+        raise InputError(f"section [{unused[0]}] is not used by a J-box run", str(scenario),
+                         f"remove it (a run uses {', '.join(used)})")
     model = compile_model(scn)
     state.check_start(model, versions())
     return model

@@ -76,6 +76,19 @@ def test_analyse_has_the_json_keys_and_leaves_the_file_alone(small_run, capsys):
     assert stored["metrics"]["bed_tilt"] == m.bed_tilt
 
 
+def test_api_cli_and_reports_analyse_through_one_entry_point(small_run, capsys):
+    from plaiting.metrics import analyse_run
+    from plaiting.report.run_pages import run_metrics
+
+    m = plaiting.analyse(small_run)
+    assert "model1d" in m and m["model1d"] == analyse_run(small_run)["model1d"]
+    assert main(["analyse", str(small_run), "--json", "--only", "model1d"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert set(js) == {"run", "model1d"}
+    assert js["model1d"].keys() == m["model1d"].keys()
+    assert "model1d" in run_metrics(small_run, ["bed_tilt", "model1d"])
+
+
 def test_set_reaches_the_scenario_and_load_run_gives_the_arrays(small_run):
     d = plaiting.load_run(small_run)
     assert d.scenario["jbox"]["width_m"] == 0.16 and d.status == "complete"

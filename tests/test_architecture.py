@@ -40,6 +40,7 @@ LAYERS = [
     ("plaiting.recording", 4), ("plaiting.validation", 4), ("plaiting.bench", 4),
     ("plaiting.export", 4), ("plaiting.model1d", 4), ("plaiting.towline", 4),
     ("plaiting.continuum", 4),
+    ("plaiting.metrics", 4),  # the metrics of a run file: analysis and the 1D model beside it
     ("plaiting.emitter", 3), ("plaiting.puller", 3), ("plaiting.controller", 3),
     ("plaiting.model", 3), ("plaiting.scene", 3), ("plaiting.checkpoint", 3),
     ("plaiting.run_loop", 3), ("plaiting.level", 3),
@@ -164,6 +165,14 @@ def test_no_import_from_a_lower_floor_to_a_higher_one():
     up = sorted(f"{m} ({layer_of(m)}) -> {t} ({layer_of(t)})" for m, ts in g.items()
                 for t in ts if layer_of(t) > layer_of(m))
     assert up == []
+
+
+def test_every_reader_of_metrics_uses_the_one_entry_point():
+    g = import_graph()
+    users = {"plaiting.api", "plaiting.cli", "plaiting.report.run_pages",
+             "plaiting.report.sweep_sources", "plaiting.sweep.runner", "plaiting.bench.forks"}
+    assert {m for m in users if "plaiting.metrics" in g[m]} == users
+    assert "plaiting.cli" not in g["plaiting.api"]  # the API needs no command to analyse
 
 
 def test_engine_imports_nothing_of_the_process():

@@ -5,11 +5,10 @@
 in the last frame. ``stability``: the worst guard values the run saw (see dem.guards).
 ``run``: steps, sim time, wall time and segment-steps per second.
 
-This module is the one entry point for the metrics of a run file: :func:`all_metrics` over an
-open file, :func:`analyse_run` over a path, :func:`stored_metrics` for the analysis stored
-beside a run file (used only while it matches the file). ``jbox analyse``, the sweep runner
-and the reports all go through it; the process analysers themselves run in
-:mod:`plaiting.analysis.process`.
+:func:`all_metrics` gives these and the process analysers (:mod:`plaiting.analysis.process`) of
+an open run file, :func:`stored_metrics` the analysis stored beside a run file (used only while it matches the file). Callers go
+through :mod:`plaiting.metrics`, which adds the 1D model's comparison (a floor up) and is the
+one entry point for the metrics of a run file.
 """
 
 from __future__ import annotations
@@ -125,16 +124,6 @@ def _promised_series(f: h5py.File) -> None:
         if not isinstance(f.get(f"series/{name}"), h5py.Dataset):
             raise RunFileError(f.filename, f"dataset /series/{name} is missing (the file is "
                                "damaged)", "re-run the scenario, or restore the file")
-
-
-def analyse_run(path, analyses=None) -> dict:
-    """mass_balance, stability, run and the named process analysers of the run file at
-    ``path`` (``analyses`` None: every analyser)."""
-    from dem.io.reader import open_run
-
-    process = None if analyses is None else {a for a in analyses if a not in ALWAYS}
-    with open_run(str(path)) as f:  # RunFileError (exit 2) for a damaged or foreign file
-        return all_metrics(f, process)
 
 
 def stored_metrics(path, analyses) -> dict | None:

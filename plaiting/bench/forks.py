@@ -16,7 +16,7 @@ import numpy as np
 
 from dem.io.reader import open_run
 from plaiting.analysis.fork_divergence import binned, decorrelation_time
-from plaiting.analysis.run_metrics import analyse_run
+from plaiting.metrics import analyse_run
 
 
 def _series(path: str) -> dict:

@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from plaiting.analysis.run_metrics import analyse_run, stored_metrics
+from plaiting.analysis.run_metrics import stored_metrics
 from plaiting.analysis.tilt_stats import tilt_stats
+from plaiting.metrics import analyse_run
 from plaiting.model1d.beside import profiles_beside
 from plaiting.report import dislocation_figs
 from plaiting.report.html import (

@@ -18,7 +18,7 @@ survives the run file being deleted:
 - ``provenance``: the run file's ``versions`` (jbox, git commit, every library, python,
   platform, command, when) and who entered it (jbox and commit, when);
 - ``analyses``: the analysers asked for; ``metrics``: the result of
-  :func:`plaiting.analysis.run_metrics.analyse_run` (the keys of ``jbox analyse --json``)
+  :func:`plaiting.metrics.analyse_run` (the keys of ``jbox analyse --json``)
   without the per-frame series moved to ``series``;
 - ``series`` (per frame; units in the names): ``bed_tilt`` (``t_s``, ``deg``, ``height_m``:
   tilt and level of the outlet bed, NaN -> null where none is measured), ``inner_gap``

@@ -7,7 +7,7 @@ processes=True)`` by default, or an existing scheduler given by address; workers
 ``out_dir``, the ledger and the base scenario at the same paths). A worker loads and compiles
 its scenario, calls :func:`plaiting.run_loop.execute` (signal handlers are only installed in a
 main thread, so a worker thread is safe), analyses the file
-(:func:`plaiting.analysis.run_metrics.analyse_run`; the run file is only read) and writes the
+(:func:`plaiting.metrics.analyse_run`; the run file is only read) and writes the
 run's ledger entry (:mod:`plaiting.sweep.entry`).
 
 Output folder::
@@ -43,8 +43,8 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from plaiting.analysis.run_metrics import analyse_run
 from plaiting.errors import InputError
+from plaiting.metrics import analyse_run
 from plaiting.sweep.plan import RunSpec, SweepPlan
 from plaiting.sweep.summary import (
     SUMMARY_CSV,
@@ -114,7 +114,7 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
     ``mode``: ``'run'`` (run it from scratch, replacing any file of its name), ``'file'``
     (its complete run file matches the plan: analyse it, run nothing) or ``'ledger'`` (its
     ledger entry is valid: read it back). A complete run is analysed through
-    :func:`plaiting.analysis.run_metrics.analyse_run` and entered in ``ledger`` (written
+    :func:`plaiting.metrics.analyse_run` and entered in ``ledger`` (written
     atomically; the run file itself is only read). Never raises for a run's own failure: the
     row says ``status = 'failed'`` and ``error``.
     """
