@@ -265,11 +265,23 @@ def format_number(v) -> str:
 
 def format_metrics(res: dict, indent: str = "") -> str:
     """Metrics as indented 'name  value' lines: nested objects as sections, series as their
-    length and range, never a raw dict or list."""
+    length and range, never a raw dict or list. A value the run does not have (None) reads
+    'not measured (why)' where the analyser gave a reason (``<key>_reason``, or the object's
+    ``reason``, which then heads its section), else 'n/a'."""
     import math
 
     lines = []
+    reason = res.get("reason") if isinstance(res.get("reason"), str) else None
+    if reason:  # the why first, then the values it explains
+        res = {"reason": reason, **{k: v for k, v in res.items() if k != "reason"}}
     for key, val in res.items():
+        base = key.removesuffix("_reason")
+        if base != key and base in res and res[base] is None:
+            continue  # said on the line of the value it explains
+        if val is None and (res.get(f"{key}_reason") or reason):
+            why = (res.get(f"{key}_reason") or "").removeprefix("not measured: ")
+            lines.append(f"{indent}{key:30s} not measured ({why or 'see reason'})")
+            continue
         if isinstance(val, dict):
             lines.append(f"{indent}[{key}]" if not indent else f"{indent}{key}:")
             lines.append(format_metrics(val, indent + "  "))

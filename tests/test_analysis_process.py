@@ -206,6 +206,14 @@ def test_short_run_gives_nulls_with_reasons(tmp_path):
         assert m[key][headline] is None, key
         assert m[key]["reason"], key
     assert m["density_profile"]["kg_per_m3"] is not None
+    # no outlet bed in any frame: no gap, no bed order, per frame either; the reason says so
+    ig, lo = m["inner_gap"], m["layer_order"]
+    assert all(v is None for v in ig["fraction_of_bend_series"] + ig["max_m_series"])
+    assert ig["max_m"] is None and "no frame has an outlet bed" in ig["reason"]
+    assert lo["bed_kendall_tau"] is None and lo["inverted_pair_fraction"] is None
+    assert lo["bed_kendall_tau_reason"].startswith("not measured: no frame has an outlet bed")
+    assert "front_kendall_tau" in lo  # what was measured instead, under its own name
+    assert all(v is None for v in lo["bed_order"]["bed_tau_series"])
 
 
 def test_bed_order_and_tension_keys_on_the_plug_flow_run(metrics):

@@ -115,12 +115,17 @@ def test_run_report_short_run_has_images_and_notes(sweep_dir, tmp_path):
     info = write_report([str(run)], str(tmp_path / "r"))
     idx = Path(info["index"])
     srcs = _images_resolve(idx)
-    # no panel without data: tilt, gap, residence and layer order are named in a note instead
-    # (the dislocation figure stays: its spatial-order panel has data from the first frames)
-    assert set(srcs) == {"snapshots.png", "density.png", "dislocations.png"}
+    # no panel without data: tilt, gap, residence, layer order and the four dislocation
+    # panels (no outlet bed: no bed order; nothing pulled) are named in a note instead
+    assert set(srcs) == {"snapshots.png", "density.png"}
     text = idx.read_text()
-    assert "No outlet bed measured" in text and "Not shown, no data yet: bed tilt" in text
-    assert "inner gap: " in text and "residence: " in text
+    assert "Bed tilt: not measured (no outlet bed" in text
+    assert "Not shown, no data yet: bed tilt" in text
+    assert "inner gap: " in text and "residence: " in text and "Dislocations" not in text
+    assert "Spatial layer order in the outlet bed: not measured" in text
+    assert "Pull force: not measured" in text and " Hz" not in text
+    for claim in ("Kendall tau 0", "Kendall tau 1", "Inner gap: 1", "peaks"):
+        assert claim not in " ".join(info["summary"]), claim
     assert "Red dashed lines" not in text  # no caption of a panel that is not there
     # up front: how long this box takes to fill (bend + both ducts up to the 0 m start
     # height, pi (0.2^2 - 0.05^2) / 2 = 0.0589 m^2, at U t = 0.5 m/s x 4 mm)

@@ -240,18 +240,34 @@ def _mean_std_halves(v: np.ndarray) -> dict:
             "n_frames": int(len(v))}
 
 
+NO_BED = "not measured: no frame has an outlet bed"
+FRONT = "the order behind the tow's front, measured for want of an outlet bed"
+NO_INLET = "not measured: no frame has an inlet section of 20 segments or more"
+
+
 def summarise_bed_order(rows: np.ndarray, lifts: LiftTracker, pulled_time_s: np.ndarray,
                         segment_length_m: float, scrumple_m: float | None,
-                        layer_m: float | None) -> dict:
+                        layer_m: float | None, on_bed: np.ndarray | None = None) -> dict:
     """The run's bed-order keys for ``layer_order``.
 
     rows (F, 5): per frame t, bed tau, bed inverted fraction, inlet tau, inlet inverted
     fraction (NaN: too few segments); only frames from the first pull-off on count. Spread:
     std over frames and the means of the first and second half of the frames (a time-window
-    spread; frames are correlated)."""
+    spread; frames are correlated). ``on_bed`` (F,) bool: whether a frame's order was measured
+    in an outlet bed (else behind the tow's front); when no counted frame was, the bed keys
+    are None with ``<key>_reason`` and the front's order is in ``front_kendall_tau``
+    and ``front_inverted_pair_fraction`` (a short run has no bed to order)."""
     pulled = np.isfinite(np.asarray(pulled_time_s, float))
+    on_bed = np.ones(len(rows), bool) if on_bed is None else np.asarray(on_bed, bool)
     if pulled.any():  # the bed's order matters from the first pull-off on
-        rows = rows[rows[:, 0] >= float(np.nanmin(np.asarray(pulled_time_s, float)))]
+        keep = rows[:, 0] >= float(np.nanmin(np.asarray(pulled_time_s, float)))
+        rows, on_bed = rows[keep], on_bed[keep]
+    no_bed = not on_bed.any()
+    front = None
+    if no_bed:  # what was measured is the front's order: kept under its own name
+        front = rows[:, 1:3].copy()
+        rows = rows.copy()
+        rows[:, 1:3] = np.nan
     bt, bi = _mean_std_halves(rows[:, 1]), _mean_std_halves(rows[:, 2])
     it, ii = _mean_std_halves(rows[:, 3]), _mean_std_halves(rows[:, 4])
     out = {
@@ -262,8 +278,18 @@ def summarise_bed_order(rows: np.ndarray, lifts: LiftTracker, pulled_time_s: np.
                       "bed_tau_series": [finite_or_none(x) for x in rows[:, 1]],
                       "inlet_tau_series": [finite_or_none(x) for x in rows[:, 3]]},
     }
-    if bt["mean"] is None:
+    if no_bed:
+        ft, fi = _mean_std_halves(front[:, 0]), _mean_std_halves(front[:, 1])
+        out["front_kendall_tau"], out["front_inverted_pair_fraction"] = ft["mean"], fi["mean"]
+        out["front_kendall_tau_note"] = FRONT
+        out["bed_kendall_tau_reason"] = out["inverted_pair_fraction_reason"] = NO_BED
+        out["bed_order"].update({"front_tau": ft, "front_inverted": fi,
+                                 "front_tau_series": [finite_or_none(x) for x in front[:, 0]],
+                                 "reason": NO_BED})
+    elif bt["mean"] is None:
         out["bed_order"]["reason"] = "no frame with an outlet bed of 20 segments or more"
+    if it["mean"] is None:
+        out["inlet_kendall_tau_reason"] = out["inlet_inverted_pair_fraction_reason"] = NO_INLET
     n = min(len(pulled), len(lifts.depth))
     sel = pulled[:n] & np.isfinite(lifts.depth[:n])
     d, oos = lifts.depth[:n][sel], lifts.oos_m[:n][sel]

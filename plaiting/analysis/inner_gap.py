@@ -15,6 +15,11 @@ Per frame: the fraction of the bend's inner wall in a gap, the same for the outl
 the bed and for both together, the largest clearance over gap stations (``max_m``, the gap's
 width normal to the wall as seen in figure 2 of the report) and the longest run of adjacent gap
 stations along the wall (``longest_m``).
+
+A run in which no frame has an outlet bed has no inner gap to report: the tow has not packed
+through the bend, so the clearance from the inner wall is the box still filling (the first
+tow lies against the outer wall), not tow that let go. Its run values are None, the per-frame
+series too, with the ``reason``.
 """
 
 from __future__ import annotations
@@ -145,8 +150,19 @@ def inner_gap_frame(position, angle, geom: JBoxGeometry, tow: TowShape, bed_heig
     }
 
 
-def summarise_inner_gap(t_s, fraction_of_bend, fraction_of_outlet, max_m, longest_m) -> dict:
-    """Run statistics of the per-frame gap measures, all (F,) arrays (NaN = not measured)."""
+NO_BED = ("not measured: no frame has an outlet bed, so the tow has not packed through the "
+          "bend and a clearance from its inner wall is the box filling, not a gap")
+
+
+def summarise_inner_gap(t_s, fraction_of_bend, fraction_of_outlet, max_m, longest_m,
+                        bed_frames=None) -> dict:
+    """Run statistics of the per-frame gap measures, all (F,) arrays (NaN = not measured).
+
+    ``bed_frames`` (F,) bool: the frames with an outlet bed; when given and none has one,
+    nothing is measured (see the module docstring)."""
+    if bed_frames is not None and not np.any(bed_frames):
+        nan = np.full(len(np.asarray(t_s)), np.nan)
+        fraction_of_bend = fraction_of_outlet = max_m = longest_m = nan
     fb = series_stats(t_s, fraction_of_bend)
     fo = series_stats(t_s, fraction_of_outlet)
     mx = series_stats(t_s, max_m)
@@ -165,6 +181,9 @@ def summarise_inner_gap(t_s, fraction_of_bend, fraction_of_outlet, max_m, longes
         "max_m_series": to_list(max_m),
     }
     reasons = []
+    if bed_frames is not None and not np.any(bed_frames):
+        out["reason"] = NO_BED
+        return out
     if fb["n_frames_used"] == 0:
         reasons.append("no frame with tow along at least half the bend's inner wall")
     if fo["n_frames_used"] == 0:

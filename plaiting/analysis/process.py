@@ -222,6 +222,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     per_sweep: list[dict] = []
     lifts = LiftTracker(arc, default_cell_m(geom, tow)) if "layer_order" in want else None
     order_rows: list[tuple[float, float, float, float, float]] = []
+    order_on_bed: list[bool] = []  # per order row: measured in an outlet bed
     n_front = 0  # frames measured behind the tow's front for want of an outlet bed
     last_ids, last_pos = np.zeros(0, np.int64), np.zeros((0, 2))
     fields = None
@@ -288,6 +289,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
             tau_i, inv_i, _ = order_stats(d_in[m], -lt_f[m]) if m.sum() >= MIN_ORDER else (
                 math.nan, math.nan, 0)
             order_rows.append((fr["t"], tau_b, inv_b, tau_i, inv_i))
+            order_on_bed.append(bool(on_bed))
             cost["layer_order"] += time.perf_counter() - t0
         if tracer is not None:
             t0 = time.perf_counter()
@@ -334,7 +336,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                                                    fill_end_s(f, pulled)))
     if "inner_gap" in want:
         out["inner_gap"] = summarise_inner_gap(tilt["t"], gap["fb"], gap["fo"], gap["mx"],
-                                               gap["lg"])
+                                               gap["lg"], np.isfinite(tilt["deg"]))
     if "scrumple" in want:
         if not arm_on:
             arm_v = 0.0  # the tow falls freely: windows of t_p / 2, no excess-length check
@@ -354,10 +356,14 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         lo["plaiting_layer_length_m"] = feed * float(period) / 2 if feed and period else None
         sl = out.get("scrumple", {}).get("length_m")
         lo["scrumple_length_m"] = sl
+        if sl is None and "scrumple" in out:
+            lo["scrumple_length_m_reason"] = "not measured: " + out["scrumple"].get(
+                "reason", "no scrumple length")
         if lifts is not None:
             lo.update(summarise_bed_order(np.array(order_rows).reshape(-1, 5), lifts, pulled,
                                           tow.segment_length_m, sl,
-                                          lo["plaiting_layer_length_m"]))
+                                          lo["plaiting_layer_length_m"],
+                                          np.array(order_on_bed, bool)))
             lo["bed_order"]["frames_behind_front"] = n_front
         out["layer_order"] = lo
         cost["layer_order"] += time.perf_counter() - t0

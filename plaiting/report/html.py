@@ -15,6 +15,7 @@ import functools
 import html
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,6 +54,14 @@ def fmt(v, digits: int = 3, unit: str = "") -> str:
 def no_data(ax, reason: str) -> None:
     ax.text(0.5, 0.5, "no data:\n" + reason, ha="center", va="center", transform=ax.transAxes,
             fontsize=9, wrap=True, color="0.3")
+
+
+def not_measured(why: str) -> str:
+    """'not measured (why)': what a page says of a number the run does not have; ``why`` may
+    already start with 'not measured: ' (an analyser's reason)."""
+    why = why.removeprefix("not measured: ").rstrip(".")
+    why = re.sub(r"\s*\(([^()]*)\)", r", \1", why)  # no brackets inside the brackets
+    return f"not measured ({why})"
 
 
 def table_html(header: list[str], rows: list[list]) -> str:

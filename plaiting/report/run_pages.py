@@ -33,6 +33,7 @@ from plaiting.report.html import (
     Section,
     fmt,
     mpl,
+    not_measured,
     page_html,
     save_figure,
     table_html,
@@ -226,12 +227,16 @@ def run_summary(m: dict, ts: dict, f_attrs: dict, rho_full: float | None) -> lis
             f"deg in {100 * ts['frac_beyond']:.0f} % of those frames"
             + (f", first at t = {first:.1f} s." if first is not None else ", never."))
     else:
-        lines.append("No outlet bed measured: " + bt.get("reason", "run too short") + ".")
+        lines.append("Bed tilt: " + not_measured("no outlet bed: " + bt.get(
+            "reason", "run too short")) + ".")
     if ig.get("fraction_of_bend") is not None:
         mx = ig.get("max_m")
         clear = fmt(1e3 * mx, unit="mm") if mx is not None else "n/a"
         lines.append(f"Inner gap: {_pct(ig.get('fraction_of_bend'))} of the bend's inner wall "
                      f"on average, largest clearance {clear}.")
+    elif ig:
+        lines.append("Inner gap: " + not_measured(ig.get("reason", "no frame to measure in"))
+                     + ".")
     if dp.get("bottom_kg_per_m3") is not None:
         rho = dp["bottom_kg_per_m3"]
         phi = f", packing fraction {rho / rho_full:.2f}" if rho_full else ""
@@ -241,7 +246,11 @@ def run_summary(m: dict, ts: dict, f_attrs: dict, rho_full: float | None) -> lis
                      f"{fmt(rs.get('std_s'), unit='s')} over {rs.get('n', 0)} pulled segments; "
                      f"layer order: Kendall tau {fmt(lo.get('kendall_tau'))}, "
                      f"{_pct(lo.get('out_of_sequence_fraction'))} out of sequence.")
+    elif rs:
+        lines.append("Residence and layer order: "
+                     + not_measured(rs.get("reason", "nothing pulled off")) + ".")
     return lines
+
 
 
 def write_run_report(path: Path, out: Path, threshold: float, times: list[float] | None
@@ -275,15 +284,15 @@ def write_run_report(path: Path, out: Path, threshold: float, times: list[float]
         else:
             notes.append(got)
     d_notes, d_lines, d_section = dislocation_figs.fig_dislocations(m, out)
-    if len(d_notes) < dislocation_figs.N_PANELS:  # at least one panel has data
+    if d_section is not None:  # at least one panel has data, and only those are drawn
         sections.append(Section(d_section[0], html=d_section[1]))
     notes += d_notes
     if notes:
+        notes = [n.replace(": not measured: ", ": ") for n in notes]
         notes = ["Not shown, no data yet: " + "; ".join(notes) + "."]
-    summary = run_summary(m, ts, attrs, rho_full) + (d_lines if len(d_notes) <
-                                                     dislocation_figs.N_PANELS else [])
+    summary = run_summary(m, ts, attrs, rho_full) + d_lines
     figs = [s.image.name for s in sections if s.image is not None]
-    if len(d_notes) < dislocation_figs.N_PANELS:
+    if d_section is not None:
         figs.append(dislocation_figs.FIGURE)
     numbers = {"file": str(path), "attrs": attrs, "header": dict(header), "fill_note": up_front,
                "tilt_stats": ts, "snapshots": snap, "packing_scale_kg_per_m3": rho_full,
