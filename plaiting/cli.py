@@ -90,6 +90,22 @@ _INVALID_CHOICE = re.compile(r"argument (?P<arg>\S+): invalid choice: '(?P<name>
                              r"\(choose from (?P<choices>.*)\)$")
 
 
+def _logged(line: str, level: str = "info") -> str:
+    """``line`` into the --log file only (what the terminal gets is printed by the caller):
+    the end, interrupt and error lines of a command belong in the file too. Returns it."""
+    import logging
+
+    from plaiting.runlog import log
+
+    log.log(getattr(logging, level.upper()), line, extra={"file_only": True})
+    return line
+
+
+def _err(line: str) -> None:
+    """An error line on stderr and in the --log file."""
+    sys.stderr.write(_logged(line, "error") + "\n")
+
+
 def _load_model(args):
     """The run's Model from the command's scenario, --set, --seed and --sim-time (the one
     loader, :func:`plaiting.run_loop.load_model`, which plaiting.run uses too)."""
@@ -138,11 +154,12 @@ def cmd_run(args) -> int:
         except KeyboardInterrupt:  # before the loop took over Ctrl-C
             return _interrupted(args.output, None)
         except DiskFull as exc:
-            sys.stderr.write(exc.line() + "\n")
+            _err(exc.line())
             return 1
+    end = _logged(f"{res.status}: {res.steps} steps, {res.sim_time_s:.2f} s simulated in "
+                  f"{res.wall_s:.1f} s -> {res.path}")
     if not args.quiet:
-        print(f"{res.status}: {res.steps} steps, {res.sim_time_s:.2f} s simulated in "
-              f"{res.wall_s:.1f} s -> {res.path}")
+        print(end)
     return _interrupted(args.output, res.sim_time_s) if res.status == "interrupted" else 0
 
 
@@ -152,11 +169,10 @@ def _interrupted(out: str, t_s: float | None) -> int:
 
     when = f" at t = {t_s:.2f} s" if t_s is not None else " during start-up"
     if os.path.exists(checkpoint.ckpt_path(out)):
-        sys.stderr.write(f"error: interrupted{when} ({out}): continue it with "
-                         f"'jbox resume {out}'\n")
+        _err(f"error: interrupted{when} ({out}): continue it with 'jbox resume {out}'")
     else:
-        sys.stderr.write(f"error: interrupted{when} ({out}): no checkpoint yet, so it cannot "
-                         "be resumed; run it again with --force\n")
+        _err(f"error: interrupted{when} ({out}): no checkpoint yet, so it cannot be resumed; "
+             "run it again with --force")
     return 130
 
 
@@ -178,17 +194,21 @@ def cmd_resume(args) -> int:
             if f.attrs.get("status") == "complete" and path == run:
                 raise InputError("run is already complete", run, "nothing to resume")
             checkpoint.check_identity(run, f, current_versions())
+        from plaiting.runlog import log
+
+        log.info(f"resume {run} from its last checkpoint ({checkpoint.ckpt_path(run)})")
         try:
             res = resume(run, progress=not args.quiet and sys.stderr.isatty(),
                          status_every_s=args.status_every)
         except KeyboardInterrupt:
             return _interrupted(run, None)
         except DiskFull as exc:
-            sys.stderr.write(exc.line() + "\n")
+            _err(exc.line())
             return 1
+    end = _logged(f"{res.status}: resumed to step {res.steps}, {res.sim_time_s:.2f} s "
+                  f"simulated -> {res.path}")
     if not args.quiet:
-        print(f"{res.status}: resumed to step {res.steps}, {res.sim_time_s:.2f} s simulated "
-              f"-> {res.path}")
+        print(end)
     return _interrupted(run, res.sim_time_s) if res.status == "interrupted" else 0
 
 
@@ -446,9 +466,11 @@ EXPORT_DESCRIPTION = """\
 Write a run file as a VTKHDF file (time-dependent, one step per stored frame) for ParaView
 and other VTK readers. Block 'tow': one line cell per segment with cell fields seg_id,
 laid_time_s, arc_length_m, angle_rad, velocity_m_per_s and, when the run stored contacts
-(outputs.contacts = true), contact_force_N (net) and contact_force_sum_N; point field
-laid_time_s. Block 'walls': the wall faces, static. Open RUN.vtkhdf in ParaView and colour by
-a field; the time slider steps through the frames."""
+(outputs.contacts = true), contact_force_N (net) and contact_force_sum_N, and radius_m (the
+capsule radius); point fields laid_time_s and radius_m. Block 'walls': the wall faces, static.
+Open RUN.vtkhdf in ParaView and colour by a field; the time slider steps through the frames.
+To draw the tow as tubes: Filters > Tube, Scalars radius_m, Vary Radius 'By Absolute Scalar'
+(docs/cli.md, 'Looking at runs')."""
 
 
 class _Version(argparse.Action):
@@ -672,16 +694,16 @@ def _dispatch(args) -> int:
     except (InputError, RunFileError, CheckpointError) as exc:
         if args.debug:
             raise
-        sys.stderr.write(exc.line() + "\n")
+        _err(exc.line())
         return 2
     except StabilityError as exc:
         if args.debug:
             raise
-        sys.stderr.write(exc.line() + " (frames written so far are kept)\n")
+        _err(exc.line() + " (frames written so far are kept)")
         return 1
     except KeyboardInterrupt:
-        sys.stderr.write(f"error: interrupted (jbox {args.command}): no checkpoint yet, so "
-                         "it cannot be resumed; run the command again\n")
+        _err(f"error: interrupted (jbox {args.command}): no checkpoint yet, so it cannot be "
+             "resumed; run the command again")
         return 130
 
 

@@ -400,6 +400,8 @@ def advance(lp: _LoopState, step: int, monitor=None) -> int:
         _checkpoints(lp, step)
         if monitor is not None:
             monitor.update(step, n_seg, lp.guards.summary())
+    elif monitor is not None and monitor.due(step):  # status lines follow wall time
+        monitor.update(step, n_seg, lp.guards.summary())
     return step
 
 

@@ -12,7 +12,10 @@ status line, like a thermo line of an MD code::
     overlap at 31 % of its limit
 
 On a terminal the progress bar shows the same (sim time, segments, steps/s, ETA) and the
-status lines go only to the log file. Throughput, and so the ETA, is measured over the
+status lines go only to the log file. The loop asks :meth:`RunMonitor.due` after every step;
+it reads the wall clock only every ``check_steps`` steps, so the status lines follow wall time
+(not the frames, which may be minutes of wall time apart) at no cost to the step. Nothing the
+monitor does reaches the run file. Throughput, and so the ETA, is measured over the
 recent window (``window_s`` of wall time): a run slows as the box fills, so a rate taken
 over the first steps would promise far too early an end.
 """
@@ -28,6 +31,8 @@ from collections import deque
 log = logging.getLogger("jbox")
 
 STATUS_EVERY_S = 30.0  # wall seconds between status lines
+CHECK_STEPS = 50  # steps between looks at the wall clock (a look costs about a microsecond)
+BAR_EVERY_S = 0.5  # wall seconds between progress-bar updates between frames
 WINDOW_S = 20.0  # wall seconds of recent throughput behind the ETA
 _FMT_FILE = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
@@ -117,13 +122,15 @@ class RunMonitor:
 
     def __init__(self, n_steps: int, dt_s: float, start_step: int = 0, *, bar: bool = False,
                  status_every_s: float = STATUS_EVERY_S, guard_limits=None,
-                 clock=time.perf_counter) -> None:
+                 clock=time.perf_counter, check_steps: int = CHECK_STEPS) -> None:
         self.n_steps, self.dt_s = n_steps, dt_s
         self.status_every_s = status_every_s
+        self.check_steps = max(1, int(check_steps))
         self.limits = guard_limits
         self.clock = clock
         self.t0 = clock()
         self.last_status = self.t0
+        self.last_update = self.t0
         self.tp = Throughput()
         self.tp.add(0.0, start_step)
         self.bar = _progress_bar(n_steps * dt_s) if bar else None
@@ -145,9 +152,22 @@ class RunMonitor:
             parts.append(f"worst guard {name} at {100 * frac:.0f} % of its limit")
         return ", ".join(parts)
 
-    def update(self, step: int, n_segments: int, guards: dict | None = None) -> None:
-        """Call after each frame (or more often): feeds the bar and the status line."""
+    def due(self, step: int) -> bool:
+        """Whether :meth:`update` has something to do after ``step`` between frames: a status
+        line or a bar update is due by the wall clock, read every ``check_steps`` steps."""
+        if step % self.check_steps:
+            return False
+        if self.status_every_s <= 0 and self.bar is None:
+            return False
         now = self.clock()
+        if self.bar is not None and now - self.last_update >= BAR_EVERY_S:
+            return True
+        return self.status_every_s > 0 and now - self.last_status >= self.status_every_s
+
+    def update(self, step: int, n_segments: int, guards: dict | None = None) -> None:
+        """Call after each frame and when :meth:`due`: feeds the bar and the status line."""
+        now = self.clock()
+        self.last_update = now
         self.tp.add(now - self.t0, step)
         if self.bar is not None:
             self.bar.update(step * self.dt_s - self.bar.n)

@@ -76,11 +76,12 @@ def test_status_lines_off_a_terminal_and_in_the_log_file(small_run, capsys):
                  "1e-9", "--log", str(log), "--set", "run.sim_time_s=1.0"]) == 0
     err = capsys.readouterr().err
     status = [x for x in err.splitlines() if x.startswith("t = ")]
-    assert len(status) >= 3  # one per frame at most, 4 frames
+    assert len(status) > 4  # by wall time, not only at the 4 frames (1250 steps: up to 25)
     assert re.match(r"t = \d+\.\d/1\.0 s \(\d+ %\), \d+ segments, \d+ steps/s, ETA .+, "
                     r"worst guard \w+ at \d+ % of its limit", status[-1])
     text = log.read_text()
     assert "INFO jbox: run " in text and "INFO jbox: t = " in text
+    assert "INFO jbox: complete: 1250 steps, 1.00 s simulated in " in text  # the end line
     with h5py.File(d / "r.h5", "r") as f:
         import json
 

@@ -115,3 +115,26 @@ def test_walls_are_one_static_block(exported):
         assert walls.GetNumberOfCells() == n_parts
         parts = vtk_to_numpy(walls.GetCellData().GetArray("part_index"))
         assert sorted(parts) == list(range(n_parts))
+
+
+def test_radius_draws_the_segments_as_tubes_of_the_tow(exported):
+    run, out, _ = exported
+    with h5py.File(run, "r") as f:
+        r_tow = 0.5 * float(f["tow"].attrs["thickness_m"])
+    _, data = _read(out, 7)
+    tow = _block(data, "tow")
+    for arrays in (tow.GetPointData(), tow.GetCellData()):
+        np.testing.assert_array_equal(vtk_to_numpy(arrays.GetArray("radius_m")), r_tow)
+    # what ParaView's Tube filter does with it: every tube point lies r from its segment's axis
+    tow.GetPointData().SetActiveScalars("radius_m")
+    tube = vtk.vtkTubeFilter()
+    tube.SetInputData(tow)
+    tube.SetVaryRadiusToVaryRadiusByAbsoluteScalar()
+    tube.SetNumberOfSides(8)
+    tube.Update()
+    got = vtk_to_numpy(tube.GetOutput().GetPoints().GetData())
+    axis = vtk_to_numpy(tow.GetPoints().GetData())
+    sides = 8
+    assert len(got) == sides * len(axis)  # a ring of 8 points round each segment end
+    ring_centres = np.repeat(axis, sides, axis=0)
+    np.testing.assert_allclose(np.linalg.norm(got - ring_centres, axis=1), r_tow, rtol=1e-4)

@@ -68,6 +68,30 @@ def test_status_lines_every_interval_with_sim_time_segments_rate_eta_guard():
     assert first.endswith("worst guard overlap at 40 % of its limit")
 
 
+def test_due_reads_the_clock_every_check_steps_and_follows_wall_time():
+    class Counting(Clock):
+        reads = 0
+
+        def __call__(self):
+            Counting.reads += 1
+            return super().__call__()
+
+    clock = Counting()
+    mon = RunMonitor(n_steps=100_000, dt_s=0.001, status_every_s=1.0, clock=clock,
+                     check_steps=16)
+    reads0 = Counting.reads
+    due = []
+    for step in range(1, 641):  # 640 steps of 1/64 s of wall time (exact in binary): 10 s
+        clock.t += 1 / 64
+        if mon.due(step):
+            due.append(step)
+            mon.update(step, n_segments=10)
+    assert Counting.reads - reads0 == 640 // 16 + len(due)  # one look per 16 steps
+    assert due == list(range(64, 641, 64))  # once per wall second, though no frame came
+    quiet = RunMonitor(n_steps=100, dt_s=0.001, status_every_s=0.0, clock=clock)
+    assert not any(quiet.due(s) for s in range(1, 101))  # no status, no bar: never
+
+
 def test_worst_guard_and_duration():
     assert worst_guard({"energy_ratio": 0.9, "max_joint_stretch": 0.2,
                         "max_overlap_fraction": 0.1}, GuardLimits()) == ("energy", 0.9)

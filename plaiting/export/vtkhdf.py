@@ -11,8 +11,10 @@ output is a ``PartitionedDataSetCollection`` (VTKHDF 2.2) with two blocks:
     ``velocity_m_per_s`` (3 components, z = 0) and, when the run stored contacts,
     ``contact_force_N`` (net contact force on the segment, 3 components) and
     ``contact_force_sum_N`` (sum of the contact force magnitudes on it, what force-chain
-    pictures colour by). Point data: ``laid_time_s`` (of the point's segment), so a point
-    rendering colours the same.
+    pictures colour by), ``radius_m`` (the capsule radius, half the tow thickness). Point
+    data: ``laid_time_s`` (of the point's segment), so a point rendering colours the same,
+    and ``radius_m``, which ParaView's Tube filter takes as the tube radius ("Vary Radius: By
+    Absolute Scalar" on ``radius_m``) to draw every segment as the capsule it is.
 ``walls``
     PolyData, one polyline cell per wall part (the wall faces of ``/geometry/walls``), cell
     data ``part_index``; static: every step points at the same rows.
@@ -121,6 +123,7 @@ def export_vtkhdf(run_path: str, out_path: str, *, frames: slice | None = None) 
         times = fr["time_s"][:][pick]
         starts, counts = fr["start"][:][pick], fr["count"][:][pick]
         ell = float(f["tow"].attrs["segment_length_m"])
+        radius = 0.5 * float(f["tow"].attrs["thickness_m"])  # the capsules' radius, m
         laid = f["tow/laid_time_s"][:]
         with_contacts = "contacts" in f
         n_steps = len(pick)
@@ -150,11 +153,12 @@ def export_vtkhdf(run_path: str, out_path: str, *, frames: slice | None = None) 
                  "laid_time_s": _ext(cd, "laid_time_s"),
                  "arc_length_m": _ext(cd, "arc_length_m"),
                  "angle_rad": _ext(cd, "angle_rad"),
-                 "velocity_m_per_s": _ext(cd, "velocity_m_per_s", (3,))}
+                 "velocity_m_per_s": _ext(cd, "velocity_m_per_s", (3,)),
+                 "radius_m": _ext(cd, "radius_m")}
         if with_contacts:
             cells["contact_force_N"] = _ext(cd, "contact_force_N", (3,))
             cells["contact_force_sum_N"] = _ext(cd, "contact_force_sum_N")
-        points = {"laid_time_s": _ext(pd, "laid_time_s")}
+        points = {"laid_time_s": _ext(pd, "laid_time_s"), "radius_m": _ext(pd, "radius_m")}
         row = 0
         for i, fi in enumerate(pick):
             s, n = int(starts[i]), int(counts[i])
@@ -175,11 +179,13 @@ def export_vtkhdf(run_path: str, out_path: str, *, frames: slice | None = None) 
             _append(cells["arc_length_m"], (ids + 0.5) * ell)
             _append(cells["angle_rad"], ang)
             _append(cells["velocity_m_per_s"], np.column_stack([vel, np.zeros(n)]))
+            _append(cells["radius_m"], np.full(n, radius))
             if with_contacts:
                 net, mag = _contact_forces(f, int(fi), ids)
                 _append(cells["contact_force_N"], net)
                 _append(cells["contact_force_sum_N"], mag)
             _append(points["laid_time_s"], np.repeat(_per_segment(laid, ids), 2))
+            _append(points["radius_m"], np.full(2 * n, radius))
             row += n
         rows = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64) \
             if n_steps else np.zeros(0, np.int64)
