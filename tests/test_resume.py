@@ -24,9 +24,13 @@ def test_killed_then_resumed_equals_unbroken(small_scenario, tmp_path):
     assert os.path.exists(ck), "no checkpoint was written"
     if b.exists():  # the run beat the kill: nothing to resume, the test proves nothing
         raise AssertionError("run finished before it could be killed; make it longer")
-    assert main(["resume", str(b), "--quiet"]) == 0
+    log = tmp_path / "resume.log"
+    assert main(["resume", str(b), "--quiet", "--log", str(log)]) == 0
     with h5py.File(b) as f:
         assert f.attrs["status"] == "complete"
+    text = log.read_text()  # the resume and its end are in the log file, even with -q
+    assert f"INFO jbox: resume {b} from its last checkpoint" in text
+    assert "INFO jbox: complete: resumed to step 5000, 4.00 s simulated" in text
     assert digest_run_file(a) == digest_run_file(b)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -101,9 +102,9 @@ def test_same_seed_same_numbers_and_other_seed_differs(small_scenario, tmp_path)
     assert outs[0] != outs[2]
 
 
-def _start_run(small_scenario, out):
+def _start_run(small_scenario, out, *more):
     return subprocess.Popen([sys.executable, "-m", "plaiting.cli", "run", str(small_scenario),
-                             "-o", str(out), "--sim-time", "200", "--quiet"],
+                             "-o", str(out), "--sim-time", "200", "--quiet", *more],
                             stderr=subprocess.PIPE, text=True)
 
 
@@ -123,11 +124,14 @@ def _wait_for_frames(partial, n=2, timeout=60):
 
 def test_ctrl_c_ends_cleanly_with_a_readable_file(small_scenario, tmp_path):
     out = tmp_path / "int.h5"
-    proc = _start_run(small_scenario, out)
+    log = tmp_path / "int.log"
+    proc = _start_run(small_scenario, out, "--log", str(log))
     _wait_for_frames(str(out) + ".partial")
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=60)
     assert proc.returncode == 130
+    # the interrupt line goes to the log file as well as to stderr
+    assert re.search(r"ERROR jbox: error: interrupted at t = [\d.]+ s \(", log.read_text())
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "interrupted"
         assert f["frames/time_s"].shape[0] >= 2
