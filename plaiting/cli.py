@@ -2,13 +2,15 @@
 validate, sweep, report, bench, model1d, continuum, towline.
 
 Exit codes: 0 ok, 2 bad input (one line ``error: <what> (<where>): <how to fix>``, no
-traceback, no output touched), 1 failure (a stability guard, an internal error; ``--debug``
-shows the traceback), 130 interrupted. ``--debug``, ``-v``, ``-q`` and ``--log FILE`` work
-before or after the command; messages go through the standard ``logging`` module (the
-``jbox`` logger, see :mod:`plaiting.runlog`). Help texts show every default. An
-interrupt is one line (exit 130) saying whether ``jbox resume`` can continue the run. Run
-files are read through :func:`dem.io.reader.open_run`, so a damaged or foreign one is exit 2
-and ``error: <file> is not a readable jbox run file (...)``.
+traceback, no output touched; an unknown command names the nearest), 1 failure (a stability
+guard, an internal error; ``--debug`` shows the traceback), 130 interrupted, 141 when the
+reader of stdout went away (``jbox analyse RUN | head``), without a traceback. ``--debug``,
+``-v``, ``-q`` and ``--log FILE`` work before or after the command; messages go through the
+standard ``logging`` module (the ``jbox`` logger, see :mod:`plaiting.runlog`), and the end,
+interrupt, resume and error lines reach the ``--log`` file too. Help texts show every
+default. An interrupt is one line (exit 130) saying whether ``jbox resume`` can continue the
+run. Run files are read through :func:`dem.io.reader.open_run`, so a damaged or foreign one is
+exit 2 and ``error: <file> is not a readable jbox run file (...)``.
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ pass over its frames and returns a JSON-ready dict with one object per analyser:
     scrumple           fold length on the inlet bed per arm sweep: length_m, fold_counts, ...
     layer_order        laid vs pulled order: kendall_tau, out_of_sequence_fraction, offsets_m;
                        spatial order in the bed: bed_kendall_tau, inverted_pair_fraction,
-                       lift_depth_m, out_of_sequence_m (see bed_order.py)
+                       lift_depth_m, out_of_sequence_m (see bed_order.py); without any
+                       outlet bed front_kendall_tau instead (the order behind the front)
     residence          pulled - laid time: mean_s, std_s, quantiles, histogram, stored_over_u_s
     density_profile    bulk density along the centreline: s_m, kg_per_m3 (last 20 % of the run)
     stress             contact stress p, tau (Pa) on a grid and along s, wall forces per part
@@ -27,7 +28,9 @@ and, only when named in ``only`` (``jbox analyse --only fields``; a grid is larg
     fields             coarse-grained bulk density and velocity on a grid over the box,
                        averaged after the fill (Gaussian kernel, see fields.py)
 
-Every number is finite or None; an object whose headline values are None carries a ``reason``.
+Every number is finite or None; an object whose headline values are None carries a ``reason``
+(a single value the run does not have: ``<key>_reason`` beside it). A run with no outlet bed
+in any frame has no inner gap and no bed order (see inner_gap.py, bed_order.py).
 ``only`` restricts the work to the named analysers. ``write_analysis`` stores a result beside
 the run file, with what it analysed (:mod:`plaiting.analysis.stored`).
 """
