@@ -20,7 +20,7 @@ from plaiting.scenario import SECTIONS
 # a name's unit is the first suffix that matches, so a suffix stands before every shorter one
 # it ends with (_N_m_per_rad before _rad, _N_m before _m, _kg_per_m3 before _kg_per_m)
 _SUFFIX_UNITS = (
-    ("_N_m_per_rad", "N m/rad"), ("_m_per_min", "m/min"), ("_m_per_s", "m/s"),
+    ("_N_m_per_rad", "N m/rad"), ("_m_per_min", "m/min"), ("_m_per_s", "m/s"), ("_Pa_s", "Pa s"),
     ("_kg_per_m3", "kg/m³"), ("_kg_per_m", "kg/m"), ("_per_deg_s", "1/(deg s)"),
     ("_per_deg", "1/deg"), ("_per_s", "1/s"), ("_N_m", "N m"), ("_m2", "m²"), ("_kg", "kg"),
     ("_hz", "Hz"), ("_Pa", "Pa"), ("_deg", "deg"), ("_rad", "rad"), ("_N", "N"), ("_J", "J"),

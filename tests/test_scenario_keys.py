@@ -38,6 +38,7 @@ def test_compound_units_are_read_whole():
     assert rows["level_control.ki_per_s"] == "1/s"
     assert rows["model1d.rho_loose_kg_per_m3"] == "kg/m³"
     assert rows["model1d.compaction_stress_Pa"] == "Pa"
+    assert rows["continuum.plastic_viscosity_Pa_s"] == "Pa s"
     # a choice among names has no unit
     assert rows["tow.model"] == rows["puller.start"] == rows["model1d.density_law"] == ""
 
