@@ -147,7 +147,7 @@ def test_the_graph_sees_known_edges():
     g = import_graph()
     assert "dem.chain" in g["dem.world"]
     assert "plaiting.analysis.common" in g["plaiting.analysis.bed_tilt"]  # relative import
-    assert "plaiting.analysis.run_metrics" in g["plaiting.sweep.runner"]
+    assert "plaiting.metrics" in g["plaiting.sweep.runner"]
     assert "plaiting.validation.janssen" in g["plaiting.validation.deep_column"]
 
 
