@@ -21,7 +21,6 @@ import math
 from pathlib import Path
 
 from plaiting.analysis.run_metrics import stored_metrics
-from plaiting.metrics import analyse_run
 from plaiting.analysis.tilt_stats import tilt_stats
 from plaiting.metrics import analyse_run
 from plaiting.sweep.runner import SWEEP_JSON, read_summary
