@@ -7,8 +7,8 @@ in the last frame. ``stability``: the worst guard values the run saw (see dem.gu
 
 :func:`all_metrics` gives these and the process analysers (:mod:`plaiting.analysis.process`) of
 an open run file, :func:`stored_metrics` the analysis stored beside a run file (used only while
-it matches the file). Callers go through :mod:`plaiting.metrics`, which adds the 1D model's comparison (a floor up) and is the
-one entry point for the metrics of a run file.
+it matches the file). Callers go through :mod:`plaiting.metrics`, which adds the 1D model's
+comparison (a floor up) and is the one entry point for the metrics of a run file.
 """
 
 from __future__ import annotations
