@@ -34,6 +34,7 @@ import pickle
 from dataclasses import dataclass
 
 from dem.guards import GuardState
+from dem.io.atomic import write_bytes_atomic
 from dem.io.digests import frames_digest
 from dem.io.space import ensure_free
 from plaiting.scene import Scene
@@ -107,18 +108,8 @@ def save(run_path: str, ck: Checkpoint, attrs, run_file=None) -> Checkpoint:
                        **({"progress": progress(run_file, ck)} if run_file is not None else {})},
                       sort_keys=True)
     data = MAGIC + head.encode() + b"\n" + blob
-    tmp = ckpt_path(run_path) + ".tmp"
     ensure_free(os.path.dirname(os.path.abspath(run_path)), len(data), "a checkpoint")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, ckpt_path(run_path))
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
+    write_bytes_atomic(ckpt_path(run_path), data)
     return pickle.loads(blob)
 
 

@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dem.io.atomic import write_bytes_atomic
 from plaiting import checkpoint
 from plaiting.errors import InputError
 from plaiting.scenario import state_is_path, to_toml
@@ -119,17 +120,7 @@ def write(out_path: str, ckpt_blob: bytes, scenario_toml: str, *, made_by: str =
         "sha256": hashlib.sha256(payload).hexdigest(),
     }
     data = MAGIC + json.dumps(head, sort_keys=True).encode() + b"\n" + payload
-    tmp = out_path + ".tmp"
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, out_path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
+    write_bytes_atomic(out_path, data)
     return head
 
 
@@ -385,12 +376,8 @@ def export(src: str, out_path: str, at_s: float | None, current_versions: dict,
     kind, path = have[t]
     if kind == "state":
         head, _ = read_header(path)
-        tmp = out_path + ".tmp"
-        with open(path, "rb") as fi, open(tmp, "wb") as fo:
-            fo.write(fi.read())
-            fo.flush()
-            os.fsync(fo.fileno())
-        os.replace(tmp, out_path)
+        with open(path, "rb") as fi:
+            write_bytes_atomic(out_path, fi.read())
         return head
     text = to_toml(ck.scene.model.scenario)
     return write(out_path, blob, text, made_by=made_by,

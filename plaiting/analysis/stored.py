@@ -21,12 +21,12 @@ does not say what it analysed. Layout::
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 
 import h5py
 
+from dem.io.atomic import write_bytes_atomic
 from dem.io.digests import frames_digest
 from dem.io.space import ensure_free
 
@@ -78,18 +78,8 @@ def write_analysis(run_path: str | os.PathLike, metrics: dict, of: dict | None =
     data = json.dumps({"format": FORMAT, "version": VERSION, "analysed": of,
                        "metrics": metrics}, sort_keys=True).encode()
     dest = analysis_path(run_path)
-    tmp = dest + ".tmp"
     ensure_free(os.path.dirname(os.path.abspath(dest)), len(data), "the stored analysis")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
+    write_bytes_atomic(dest, data)
     return dest
 
 
