@@ -158,11 +158,37 @@ class JBoxGeometry:
         out[(y >= 0) & out_h & (x >= a - eps) & (x <= b + eps)] = OUTLET
         return out
 
-    def overflowed(self, points_m: np.ndarray) -> np.ndarray:
-        """Mask (n,) of points outside the box *above* the wall tops: tow that spilled over."""
+    def _wall_top_m(self, x: np.ndarray) -> np.ndarray:
+        """Height (m) of the wall tops over each x (n,): the inlet's beside the inlet, the
+        outlet's beside the outlet, the lower of the two over the hump between the ducts."""
+        low = min(self.inlet_height_m, self.outlet_height_m)
+        return np.where(x <= -self.a, self.inlet_height_m,
+                        np.where(x >= self.a, self.outlet_height_m, low))
+
+    def outside_kinds(self, points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Masks (n,) of the points outside the box: ``(through_wall, spilled)``.
+
+        Through a wall: outside the box below the wall tops (only a solver failure puts tow
+        there). Spilled: above the wall tops and beyond the walls' outer faces, i.e. tow that
+        went over the top. A point above a wall top but over the wall's own body (within the
+        wall thickness of the duct, e.g. the falling strand swaying above the walls, or tow
+        lying on a wall top) is neither: it is still on the box.
+        """
         p = np.asarray(points_m, dtype=float).reshape(-1, 2)
-        top = min(self.inlet_height_m, self.outlet_height_m)
-        return (self.region_of(p) < 0) & (p[:, 1] > top)
+        outside = self.region_of(p) < 0
+        above = p[:, 1] > self._wall_top_m(p[:, 0])
+        over_wall = self.region_of(p, tol_m=2.0 * self.wall_radius_m + REGION_TOL_M) >= 0
+        return outside & ~above, outside & above & ~over_wall
+
+    def overflowed(self, points_m: np.ndarray) -> np.ndarray:
+        """Mask (n,) of points outside the box *above* the wall tops and beyond the walls:
+        tow that spilled over (see :meth:`outside_kinds`)."""
+        return self.outside_kinds(points_m)[1]
+
+    def escaped(self, points_m: np.ndarray) -> np.ndarray:
+        """Mask (n,) of points lost from the box: through a wall or spilled over the top."""
+        through, spilled = self.outside_kinds(points_m)
+        return through | spilled
 
     def centreline_coords(self, points_m: np.ndarray, *, up_to_wall_tops: bool = False,
                           tol_m: float = REGION_TOL_M) -> tuple[np.ndarray, np.ndarray]:

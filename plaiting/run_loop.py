@@ -94,10 +94,9 @@ def _frame_stats(scene: Scene, snap: dict) -> tuple[dict, dict, int]:
     depth = np.maximum(con["depth_m"], 0.0)
     escaped = overflow = 0
     if m.geometry is not None and len(snap["seg_id"]):
-        outside = m.geometry.region_of(snap["position_m"]) < 0
-        spilled = m.geometry.overflowed(snap["position_m"])
+        through, spilled = m.geometry.outside_kinds(snap["position_m"])
         overflow = int(np.count_nonzero(spilled))
-        escaped = int(np.count_nonzero(outside & ~spilled))
+        escaped = int(np.count_nonzero(through))
     stats = {
         "joint_gap_max_m": float(gaps.max()) if gaps.size else 0.0,
         "overlap_p99_m": float(np.quantile(depth, 0.99)) if depth.size else 0.0,

@@ -71,3 +71,24 @@ def test_region_views_differ_only_above_the_wall_tops_and_within_the_tolerance()
 def test_area():
     expected = 0.5 * 4 + 0.5 * 2 + 0.5 * math.pi * (0.7**2 - 0.2**2)
     assert math.isclose(G.area_m2(), expected)
+
+
+def test_outside_kinds_through_a_wall_spilled_and_over_a_wall_body():
+    """Below the wall tops, outside is through a wall; above them, beyond the walls' outer
+    faces is spilled, and over the wall body itself (the falling strand swaying above the
+    walls, tow on a wall top) is still on the box."""
+    a, b, R = G.a, G.b, G.wall_radius_m
+    h_in, h_out = G.inlet_height_m, G.outlet_height_m
+    pts = np.array([
+        [-b - R, 0.5 * h_in],          # in the outer inlet wall, below its top: through
+        [0.0, 0.5 * min(h_in, h_out)],  # in the hump below the tops: through
+        [-b - R, h_in + 0.01],         # over the outer inlet wall's body: neither
+        [-b - 3 * R, h_in + 0.01],     # beyond it, above the top: spilled
+        [b + 3 * R, h_out + 0.01],     # beyond the outer outlet wall: spilled
+        [0.0, max(h_in, h_out) + 0.1],  # fallen into the hump from above: spilled
+        [-(a + b) / 2, h_in + 0.5],    # above the inlet, in the duct column: inside
+    ])
+    through, spilled = G.outside_kinds(pts)
+    np.testing.assert_array_equal(through, [1, 1, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(spilled, [0, 0, 0, 1, 1, 1, 0])
+    np.testing.assert_array_equal(G.escaped(pts), through | spilled)

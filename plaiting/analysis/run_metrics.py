@@ -31,8 +31,9 @@ def _last_frame(f: h5py.File) -> dict | None:
     return read_frame(f, n - 1) if n else None
 
 
-def mass_balance(f: h5py.File, region_of=None) -> dict:
-    """Lengths in m; ``region_of(points) -> codes`` (-1 outside) counts escaped segments."""
+def mass_balance(f: h5py.File, escaped_of=None) -> dict:
+    """Lengths in m; ``escaped_of(points) -> mask`` (n,) marks the segments lost from the
+    box (through a wall or over the top: ``JBoxGeometry.escaped``)."""
     ell = float(f["tow"].attrs["segment_length_m"])
     laid = f["tow/laid_time_s"][:]
     pulled_t = f["tow/pulled_time_s"][:]
@@ -46,9 +47,9 @@ def mass_balance(f: h5py.File, region_of=None) -> dict:
         # the segment still in the feed nozzle is not yet emitted
         released = ids[ids < n_emitted]
         n_in_box = len(released)
-        if region_of is not None and len(released):
+        if escaped_of is not None and len(released):
             pos = frame["position_m"][ids < n_emitted]
-            escaped = int(np.count_nonzero(region_of(pos) < 0))
+            escaped = int(np.count_nonzero(escaped_of(pos)))
     # the last frame and the tow records are written together, so they agree
     lost = n_emitted - n_in_box - n_pulled
     return {
@@ -105,8 +106,8 @@ def all_metrics(f: h5py.File, process: set[str] | None = None) -> dict:
 
     _promised_series(f)
     g = f["geometry"].attrs
-    region_of = JBoxGeometry.from_attrs(g).region_of if "width_m" in g else None
-    out = {"mass_balance": mass_balance(f, region_of), "stability": stability(f),
+    escaped_of = JBoxGeometry.from_attrs(g).escaped if "width_m" in g else None
+    out = {"mass_balance": mass_balance(f, escaped_of), "stability": stability(f),
            "run": run_info(f)}
     if process is None or process:
         out.update(process_metrics(f, process))

@@ -205,7 +205,10 @@ def all_checks(scn, resolution: float = 1.0) -> dict:
         "couette_torque": co["torque_error"] / YIELD_RADIUS_TOL,
         "couette_edge": co["edge_error"] / YIELD_RADIUS_TOL,
         "janssen": ja["janssen_error"] / JANSSEN_TOL,
-        "mass": ma["error"] / MASS_TOL,
+        "mass_incompressible": ma["incompressible"]["error"] / MASS_TOL,
+        # the compressible Picard iteration does not converge on the box (known miss,
+        # docs/continuum.md): its fluxes are those of the last iterate
+        "mass_compressible": ma["compressible"]["error"] / MASS_TOL,
     }
     return {"poiseuille": po, "couette": co, "janssen": ja, "mass": ma, "ratios": ratios,
             "tolerances": {"profile": PROFILE_TOL, "plug": PLUG_TOL,

@@ -5,8 +5,10 @@ the half-annulus bend a <= r <= b, the outlet up to the bed surface (y = bed), i
 scenario's own coordinates (origin at the bend centre, inlet at x < 0). Loads and boundaries:
 
 - gravity, rho(p) g downward (rho constant, or the 1D law);
-- inlet top: the feed, a plug entering at V_in = lambda_l U / (rho_top w c) (mass flux
-  lambda_l U per depth c), no sideways velocity; its normal stress is what the column above
+- inlet top: the feed, a plug entering at V_in = lambda_l U / (rho w c) (mass flux
+  lambda_l U per depth c; compressible, rho is the density the top is at, lagged one
+  iteration, so the mass flow stays lambda_l U whatever the load there), no sideways
+  velocity; its normal stress is what the column above
   would have to add to drive the flow (``inlet_top_load_Pa``: <= 0 means the column's own
   weight is enough, > 0 that the box would need a push it has not got);
 - the six walls: no penetration (penalty) and regularised Coulomb friction mu_w; a wall only
@@ -42,7 +44,8 @@ def problem(cp: ContinuumParams) -> Problem:
                                               else -G),
         density=cp.density, dirichlet={"inlet_top": ((0, 1), feed)}, walls=walls,
         compressible=cp.compressible, gauge=None, rate_scale_per_s=v_in / m.width_m,
-        velocity_scale_m_per_s=v_in, slip_regularisation=cp.slip_regularisation)
+        velocity_scale_m_per_s=v_in, slip_regularisation=cp.slip_regularisation,
+        fixed_mass_inflow=True)
 
 
 def solve(cp: ContinuumParams, log=None) -> Solution:

@@ -74,7 +74,11 @@ class Problem:
     -> (components (0 = x, 1 = y), x (2, n) -> values (2, n)); walls: boundary name -> Wall;
     gauge: None, or a boundary name on which the mean p is set to 0 (needed when no
     boundary is traction-free); rate_scale_per_s: the problem's strain rate (U / w), eps_0;
-    velocity_scale_m_per_s: U, for the slip regularisation delta = SLIP_REG U.
+    velocity_scale_m_per_s: U, for the slip regularisation delta = SLIP_REG U;
+    fixed_mass_inflow: compressible, the Dirichlet values are those of tow at rho(0) and the
+    mass flux rho u they carry is kept: the speed there is scaled by rho(0) / rho(p), p from
+    the previous iterate (a feed enters at a given mass flow, its speed set by the density
+    it arrives at; with the speed imposed instead, a loaded top would take in more mass).
     """
 
     mesh: object
@@ -88,6 +92,7 @@ class Problem:
     rate_scale_per_s: float = 1.0
     velocity_scale_m_per_s: float = 1.0
     slip_regularisation: float = 1e-3
+    fixed_mass_inflow: bool = False
 
 
 @dataclass
@@ -239,6 +244,9 @@ class Solver:
                 fixed.append(idx)
         self.fixed_u = np.unique(np.concatenate(fixed)) if fixed else np.zeros(0, int)
         self.x0 = x0
+        self.p_at_fixed = None  # (n_fixed, np_) P1 interpolation of p at the fixed dofs
+        if prob.compressible and prob.fixed_mass_inflow and len(self.fixed_u):
+            self.p_at_fixed = self.bp.probes(self.bu.doflocs[:, self.fixed_u])
         self.pin = None
         if prob.gauge is not None:  # pin one pressure dof; the mean is set after each solve
             gf = _Facets(m, m.boundaries[prob.gauge], self.bu.elem)
@@ -345,6 +353,9 @@ class Solver:
         A = sp.csc_matrix((data, (rows, cols)), shape=(N, N))
         rhs = np.concatenate([f, np.zeros(self.np_)])
         rhs[self.fixed_u] = self.x0[self.fixed_u]
+        if self.p_at_fixed is not None and u is not None:
+            rho_in = np.asarray(prob.density(np.maximum(self.p_at_fixed @ p, 0.0)), float)
+            rhs[self.fixed_u] *= float(prob.density(0.0)) / rho_in
         if self.pin is not None:
             rhs[nu + self.pin] = 0.0
         x = splu(A, permc_spec=PERMC, diag_pivot_thresh=PIVOT).solve(rhs)

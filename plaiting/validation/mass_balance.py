@@ -36,7 +36,7 @@ def run(scn: ScenarioDef, where: str = "") -> dict:
         execute(model, path)
         with h5py.File(path) as f:
             geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
-            mb = mass_balance(f, geom.region_of)
+            mb = mass_balance(f, geom.escaped)
     wall = time.perf_counter() - t0
     unaccounted = abs(mb["lost_m"]) / ell + mb["escaped_segments"]
     feed_time = scn.run.feed_time_s or scn.run.sim_time_s
