@@ -24,7 +24,10 @@ DEFAULT = os.path.join(ROOT, "scenarios", "scaled_box.toml")
 
 # (name, overrides, refused up front?, remedy that must then run)
 CASES = [
-    ("stiff x100", ["tow.bending_stiffness=5e-3"], "bending spring", ["solver.substeps=4"]),
+    # tow 100 x stiffer folds little and packs loose: it reaches the inlet top and spills
+    # over the inner wall at 14 s (the overflow guard names it); feed 10 s
+    ("stiff x100", ["tow.bending_stiffness=5e-3", "run.feed_time_s=10.0"], "bending spring",
+     ["solver.substeps=4"]),
     # at 100 m/min the default box overfills in ~11 s (the overflow guard names it): feed
     # 6 s (10 m of tow), so the packed run tests stability at speed, not the box's capacity
     ("100 m/min", ["emitter.speed_m_per_min=100.0", "puller.speed_m_per_min=100.0",
