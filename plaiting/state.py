@@ -345,6 +345,19 @@ def kept_states(run_path: str) -> dict[float, str]:
     return dict(sorted(out.items()))
 
 
+def _check_own_checkpoint(run: str) -> None:
+    """A checkpoint beside its run file (``run`` or ``run.partial``) is that run's, made
+    after the frames the file holds (as ``jbox resume`` checks); one with no run file
+    beside it is taken as it is (its header's own checksum still holds)."""
+    from dem.io.reader import open_run
+
+    for path in (run + ".partial", run):
+        if os.path.exists(path):
+            with open_run(path) as f:
+                checkpoint.check_identity(run, f)
+            return
+
+
 def export(src: str, out_path: str, at_s: float | None, current_versions: dict,
            made_by: str) -> dict:
     """``jbox state``: write the state of run ``src`` at ``at_s`` (s; default: the latest
@@ -355,8 +368,10 @@ def export(src: str, out_path: str, at_s: float | None, current_versions: dict,
         t: ("state", p) for t, p in kept_states(src).items()}
     ck_head = None
     if os.path.exists(ck_file):
-        ck_head, blob = checkpoint.read_header(ck_file[: -len(".ckpt")])
-        ck = checkpoint.load(ck_file[: -len(".ckpt")])
+        run = ck_file[: -len(".ckpt")]
+        _check_own_checkpoint(run)  # before unpickling: a pickle runs code
+        ck_head, blob = checkpoint.read_header(run)
+        ck = checkpoint.load(run)
         t_ck = ck.step * ck.scene.model.solver.dt_s
         have[t_ck] = ("ckpt", ck_file)
     if not have:

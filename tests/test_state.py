@@ -170,3 +170,25 @@ def test_bench_scene_runs_a_state_and_reports_its_figures(original):
         "segments"]
     assert set(r["stability"]) == {"max_joint_stretch", "overlap_p99_fraction",
                                    "max_overlap_fraction"}
+
+
+def test_jbox_state_refuses_a_checkpoint_that_is_not_its_runs(original, tmp_path):
+    """A checkpoint beside a run file is checked as `jbox resume` checks it (identity and the
+    frames it was made after) before it is unpickled: another seed's is refused, one line,
+    exit 2, no state written."""
+    import shutil
+
+    from conftest import kill_after_first_checkpoint
+
+    d, _, out = original
+    sib = write_scenario(tmp_path, _with_run(LEVEL, checkpoint_interval_s=0.5, seed=9))
+    kill_after_first_checkpoint(tmp_path / "b.h5", sib)
+    assert (tmp_path / "b.h5.ckpt").exists()
+    shutil.copy(out, tmp_path / "c.h5")
+    shutil.copy(tmp_path / "b.h5.ckpt", tmp_path / "c.h5.ckpt")
+    dst = tmp_path / "s.jbxstate"
+    r = subprocess.run([sys.executable, "-m", "plaiting.cli", "state", str(tmp_path / "c.h5"),
+                        "-o", str(dst)], capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    assert "belongs to another run" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not dst.exists()
