@@ -20,14 +20,13 @@ import pymunk
 import pymunk.batch as pb
 
 from dem.chain import ChainDef
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 
 TOW_CATEGORY = 0b01
 WALL_CATEGORY = 0b10
 _TOW_FILTER = pymunk.ShapeFilter(categories=TOW_CATEGORY, mask=pymunk.ShapeFilter.ALL_MASKS())
 _NO_COLLIDE = pymunk.ShapeFilter(categories=TOW_CATEGORY, mask=0)
 WALL_COLLISION_TYPE = 2
-
-ENGINE_VERSION = pymunk.version  # the physics engine's version, for run-file provenance
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,8 @@ def _set_friction(arbiter, space, data) -> None:
 class World:
     """A pymunk space with static wall parts and one chain addressed by segment id."""
 
-    def __init__(self, solver: SolverDef, gravity_m_per_s2: tuple[float, float] = (0.0, -9.81)):
+    def __init__(self, solver: SolverDef,
+                 gravity_m_per_s2: tuple[float, float] = (0.0, -STANDARD_GRAVITY_M_PER_S2)):
         s = pymunk.Space()
         s.gravity = gravity_m_per_s2
         s.iterations = solver.iterations
@@ -262,9 +262,6 @@ class World:
 
     def n_segments(self) -> int:
         return len(self._bodies)
-
-    def segment_ids(self) -> list[int]:
-        return sorted(self._bodies)
 
     def segment_pose(self, seg_id: int) -> tuple[tuple[float, float], float]:
         """((x, y) m, angle rad) of one segment."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dem.chain import ChainDef, Crimp, shape_friction_pair
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.hinges import CreaseCrimp, PlasticHinges
 from dem.world import SolverDef
 from plaiting.emitter import ArmPath
@@ -22,7 +23,7 @@ from plaiting.errors import InputError
 from plaiting.geometry import JBoxGeometry
 from plaiting.scenario import NO_TOW_SEGMENT_LENGTH_M, NO_TOW_THICKNESS_M, ScenarioDef
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ The import graph of ``dem/`` and ``plaiting/`` is read with :mod:`ast` (every ``
 package, or a name from it, counts as importing its ``__init__``; the package ``__init__`` a
 submodule import runs on the way is not counted). Checked: no circle (no strongly connected
 component of more than one module, no module importing itself); no module imports one of a
-higher layer (:data:`LAYERS`), so nothing in ``dem`` imports ``plaiting``; only
+higher floor (:mod:`plaiting.floors`, the one table), so nothing in ``dem`` imports
+``plaiting``; only
 ``dem/world.py`` imports pymunk; no module of ``dem`` names the J-box process (its arm, puller
 or box keys).
 """
@@ -18,48 +19,13 @@ from pathlib import Path
 
 import pytest
 
+from plaiting.floors import floor_of, markdown_table
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("dem", "plaiting")
 
-# Floors, bottom up: a module may import its own floor and those below. The first matching
-# prefix wins (so the subpackages' commands, ``*.cli``, sit on the top floor).
-LAYERS = [
-    ("plaiting", 8),  # the package itself: the lazy API facade over plaiting.api
-    ("plaiting.api", 7), ("plaiting.model1d.cli", 7), ("plaiting.towline.cli", 7),
-    ("plaiting.continuum.cli", 7),
-    ("plaiting.bench.faults", 7),  # drives the commands to break them
-    ("plaiting.bench.faults_writes", 7),  # its families of the writes after a run
-    ("plaiting.bench.fault_tools", 7),  # what the two share: the table, running jbox
-    ("plaiting.cli", 7), ("plaiting.sweep.cli", 7), ("plaiting.report.cli", 7),
-    ("plaiting.validation.cli", 7),
-    ("plaiting.report", 6),
-    ("plaiting.report.sweep_sources", 6),
-    ("plaiting.sweep.ledger", 5), ("plaiting.sweep.entry", 5), ("plaiting.sweep.fingerprint", 5),
-    ("plaiting.sweep.summary", 5),
-    ("plaiting.sweep", 5),
-    ("plaiting.recording", 4), ("plaiting.validation", 4), ("plaiting.bench", 4),
-    ("plaiting.export", 4), ("plaiting.model1d", 4), ("plaiting.towline", 4),
-    ("plaiting.continuum", 4),
-    ("plaiting.metrics", 4),  # the metrics of a run file: analysis and the 1D model beside it
-    ("plaiting.emitter", 3), ("plaiting.puller", 3), ("plaiting.controller", 3),
-    ("plaiting.model", 3), ("plaiting.scene", 3), ("plaiting.checkpoint", 3),
-    ("plaiting.run_loop", 3), ("plaiting.level", 3),
-    ("plaiting.analysis", 2),
-    ("plaiting.errors", 1), ("plaiting.scenario", 1), ("plaiting.geometry", 1),
-    ("plaiting.provenance", 1), ("plaiting.runlog", 1), ("plaiting.scenario_keys", 1),
-    ("plaiting.jsonsafe", 1),
-    ("dem", 0),
-]
-
-
-DEFAULT_FLOOR = 3  # a module of plaiting not listed: one of the run's core modules
-
-
-def layer_of(module: str) -> int:
-    for prefix, floor in LAYERS:
-        if module == prefix or (prefix != "plaiting" and module.startswith(prefix + ".")):
-            return floor
-    return DEFAULT_FLOOR
+# the floors: one table (plaiting.floors), shown in docs/layout.md
+layer_of = floor_of
 
 
 def _modules() -> dict[str, Path]:
@@ -217,3 +183,13 @@ def test_tests_share_helpers_only_through_conftest():
         # a script run in a subprocess imports by name too
         bad += [f"{p.name}: {m}" for m in re.findall(r"import (test_\w+)", p.read_text())]
     assert sorted(set(bad)) == []
+
+
+def test_layout_doc_shows_the_floor_table():
+    """docs/layout.md shows the table the import check uses (regenerate the block between
+    the markers with `python -m plaiting.floors`)."""
+    text = (ROOT / "docs" / "layout.md").read_text()
+    start, end = "<!-- floors: python -m plaiting.floors -->", "<!-- /floors -->"
+    assert start in text and end in text
+    shown = text.split(start, 1)[1].split(end, 1)[0].strip()
+    assert shown == markdown_table()

@@ -46,6 +46,7 @@ import h5py
 import numpy as np
 
 from plaiting.geometry import AS_BUILT, JBoxGeometry
+from plaiting.jsonsafe import json_safe
 
 from .bed_mass_tilt import mass_tilt_frame, summarise_mass_tilt
 from .bed_order import (
@@ -91,24 +92,6 @@ def _scenario(f: h5py.File) -> dict:
 def _speed(section: dict, key: str = "speed_m_per_min") -> float | None:
     v = section.get(key)
     return None if v is None else float(v) / 60.0
-
-
-def _clean(obj):
-    """Plain Python, JSON-safe: numpy scalars and arrays converted, NaN / inf as None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, bool | np.bool_):
-        return bool(obj)
-    if isinstance(obj, int | np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
 
 
 class _Frames:
@@ -431,7 +414,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         "seconds": dict(cost),
         "analysers": sorted(want),
     }
-    return _clean(out)
+    return json_safe(out)
 
 
 def _wall_parts(f: h5py.File) -> dict[int, str]:

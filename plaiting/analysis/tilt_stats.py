@@ -54,10 +54,6 @@ def _arr(x) -> np.ndarray:
     return np.array([math.nan if v is None else float(v) for v in x], dtype=np.float64)
 
 
-def _f(x) -> float | None:
-    return float(x) if x is not None and math.isfinite(x) else None
-
-
 def block_mean_se(t_s, v, block_s: float = DEFAULT_BLOCK_S) -> dict:
     """Standard error of the mean of a correlated series from block means.
 

@@ -31,6 +31,8 @@ import os
 import h5py
 import numpy as np
 
+from dem.io.runfile import read_contacts
+
 VERSION = (2, 2)
 TOPOLOGIES = ("Vertices", "Lines", "Polygons", "Strips")  # VTKHDF PolyData order
 
@@ -80,15 +82,14 @@ def _segment_ends(pos: np.ndarray, ang: np.ndarray, ell: float) -> np.ndarray:
 
 def _contact_forces(f: h5py.File, index: int, seg_id: np.ndarray) -> tuple[np.ndarray, ...]:
     """Net contact force (n, 3) and sum of force magnitudes (n,) on each segment of a frame."""
-    c = f["contacts"]
-    s, k = int(c["start"][index]), int(c["count"][index])
+    c = read_contacts(f, index)
     n = len(seg_id)
     net = np.zeros((n, 3))
     mag = np.zeros(n)
-    if k == 0 or n == 0:
+    if c is None or len(c["a"]) == 0 or n == 0:
         return net, mag
-    a, b = c["a"][s : s + k], c["b"][s : s + k]
-    force = c["force_N"][s : s + k].astype(np.float64)  # on b by a
+    a, b = c["a"], c["b"]
+    force = c["force_N"].astype(np.float64)  # on b by a
     fabs = np.hypot(force[:, 0], force[:, 1])
     for ids, sign in ((b, 1.0), (a, -1.0)):
         row = np.searchsorted(seg_id, ids)

@@ -27,7 +27,8 @@ import h5py
 import numpy as np
 from scipy.optimize import brentq
 
-from dem.io.runfile import read_frame
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
+from dem.io.runfile import read_contacts, read_frame
 from plaiting.analysis.run_metrics import all_metrics
 from plaiting.geometry import WALL_PARTS, JBoxGeometry
 from plaiting.model1d.density import DensityLaw
@@ -37,14 +38,8 @@ from plaiting.model1d.report import wall_forces
 from plaiting.model1d.solve import push, steady
 from plaiting.scenario import validate
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 LATE = 0.2
-
-
-def _frame_contacts(f: h5py.File, k: int) -> dict:
-    c = f["contacts"]
-    s, n = int(c["start"][k]), int(c["count"][k])
-    return {name: c[name][s:s + n] for name in ("a", "b", "point_m", "normal", "force_N")}
 
 
 def _on_walls(c: dict, parts: list[int]):
@@ -86,7 +81,7 @@ def inlet_stress(f: h5py.File, geom: JBoxGeometry, fill_m: float, mu_w: float,
         pos = fr["position_m"]
         x, y = pos[:, 0], pos[:, 1]
         inlet = (x >= -geom.b - ell) & (x <= -geom.a + ell) & (y > 0) & (y < fill_m + 0.5 * ell)
-        pt, fw, nw = _on_walls(_frame_contacts(f, k), parts)
+        pt, fw, nw = _on_walls(read_contacts(f, k), parts)
         on_tow_y = -fw[:, 1]  # the wall's vertical force on the tow (upward +)
         fn = np.abs(np.sum(fw * nw, axis=1))
         for i, yc in enumerate(cuts):

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
+
 LAWS = ("saturating", "constant")
 
 
@@ -63,6 +65,6 @@ class DensityLaw:
                 "compaction_stress_Pa": self.compaction_stress_Pa}
 
 
-def head_m(p_Pa: float, law: DensityLaw, g: float = 9.81) -> float:
+def head_m(p_Pa: float, law: DensityLaw, g: float = STANDARD_GRAVITY_M_PER_S2) -> float:
     """p in metres of loose-tow head, p / (rho_loose g)."""
     return p_Pa / (law.rho_loose_kg_per_m3 * g) if g > 0 else math.nan

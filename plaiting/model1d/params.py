@@ -25,11 +25,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from plaiting.errors import InputError
 from plaiting.model1d.density import DensityLaw
 from plaiting.scenario import Model1DDef, ScenarioDef
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from plaiting.errors import InputError, nearest
 from plaiting.scenario import read_toml
 
@@ -115,7 +116,8 @@ class LineDef(_Section):
     nip: NipDef
     from_run: FromRunDef = FromRunDef()
     solver: LineSolverDef = LineSolverDef()
-    gravity_m_per_s2: float = Field(9.81, ge=0, le=100.0, description="gravity (0: none)")
+    gravity_m_per_s2: float = Field(STANDARD_GRAVITY_M_PER_S2, ge=0, le=100.0,
+                                    description="gravity (0: none)")
 
     @model_validator(mode="after")
     def _distinct_points(self):

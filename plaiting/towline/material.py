@@ -30,7 +30,9 @@ from scipy.integrate import quad
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq
 
-G_M_PER_S2 = 9.81
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
+
+G_M_PER_S2 = STANDARD_GRAVITY_M_PER_S2
 
 
 @dataclass(frozen=True)

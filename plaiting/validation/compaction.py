@@ -39,6 +39,7 @@ import time
 import numpy as np
 
 from dem.chain import ChainDef, shape_friction_pair
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.feeder import ChainFeeder
 from dem.hinges import step_plastic
 from dem.world import World
@@ -52,7 +53,7 @@ from plaiting.validation.janssen import _wall_force, column_solver
 CASE = "compaction"
 SECTION = "compaction"  # its free-form scenario section, checked by common.params
 ORDER = 7  # place in the list of `jbox validate`
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 TARGET_RATIO = 6.0
 TOLERANCE = 0.30  # |compaction_ratio / 6 - 1|
 FLOOR, LEFT, RIGHT, LID = 0, 1, 2, 3

@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from dem.chain import ChainDef, end_points, joint_gaps
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.world import World
 from plaiting.errors import InputError
 from plaiting.scenario import ScenarioDef
@@ -32,7 +33,7 @@ SECTION = "hanging_chain"  # its free-form scenario section, checked by common.p
 ORDER = 2  # place in the list of `jbox validate`
 TOLERANCE_RAD = 1e-3   # largest link-angle error (docs/physics.md §2)
 STRETCH_TOLERANCE = 5e-3  # largest joint opening / link length (docs/physics.md §2)
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 
 DEFAULTS = {
     "links": 20,                # N

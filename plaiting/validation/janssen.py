@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from dem.chain import ChainDef, joint_gaps, shape_friction_pair
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.world import SolverDef, World
 from plaiting.errors import InputError
 from plaiting.model import resolved_substeps
@@ -45,7 +46,7 @@ SECTION = "janssen"  # its free-form scenario section, checked by common.params
 ORDER = 3  # place in the list of `jbox validate`
 TOLERANCE = 0.01  # |(base + wall shear) / weight - 1| (docs/physics.md §2)
 LAMBDA_TOLERANCE = 0.15  # |lambda_fit / (w / (2 mu_w K)) - 1|
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 FLOOR, LEFT, RIGHT = 0, 1, 2
 
 DEFAULTS = {

@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from dem.chain import ChainDef, Crimp, shape_friction_pair
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.feeder import ChainFeeder
 from dem.world import SolverDef, World
 from plaiting.errors import InputError
@@ -45,7 +46,7 @@ from plaiting.validation.heavy_fold import fold_shape, free_fold_heights
 CASE = "laying"
 SECTION = "laying"  # its free-form scenario section, checked by common.params
 ORDER = 5  # place in the list of `jbox validate`
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 TOLERANCE = 0.25          # |n_f l_f / ((U/V - 1) x width) - 1|
 FOLD_RATIO_RANGE = (0.5, 4.0)  # l_f / L_gb
 FOLD_HEIGHT_TOLERANCE = 0.30  # |median free-fold height / heavy-elastica height - 1|

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from plaiting.model1d.density import DensityLaw
 from plaiting.model1d.params import params_from_scenario
 from plaiting.model1d.solve import integrate, janssen_inlet_Pa, push, steady
@@ -33,7 +34,7 @@ SECTION = None  # a J-box scene: no section of its own
 ORDER = 7  # place in the list of `jbox validate`
 TOLERANCE = 1e-6
 PROFILE_TOLERANCE = 1e-3
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 
 
 def _rel(a: float, b: float) -> float:
