@@ -61,6 +61,16 @@ def small_scenario(tmp_path: Path) -> Path:
     return p
 
 
+# the small box, threaded and level-controlled, so the grip, the rope and the controller's
+# integral are part of a run's state
+SMALL_LEVEL = SMALL.replace("start_outlet_height_m = 0.0", 'start = "threaded"') + """
+[level_control]
+target_height_m = 0.02
+fill_ratio = 0.5
+sample_period_s = 0.25
+"""
+
+
 def write_scenario(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
     p = tmp_path / name
     p.write_text(textwrap.dedent(text))

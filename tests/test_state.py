@@ -12,21 +12,14 @@ import h5py
 import numpy as np
 import pytest
 import tomli_w
-from conftest import SMALL, write_scenario
+from conftest import SMALL_LEVEL, write_scenario
 
 from dem.io.runfile import read_frame
 from plaiting import state
 from plaiting.errors import InputError
 from plaiting.run_loop import execute, load_model
 
-# the small box, threaded and level-controlled, so the grip, the rope and the controller's
-# integral are part of the state; a checkpoint (and a kept state) every 0.5 s
-LEVEL = SMALL.replace("start_outlet_height_m = 0.0", 'start = "threaded"') + """
-[level_control]
-target_height_m = 0.02
-fill_ratio = 0.5
-sample_period_s = 0.25
-"""
+LEVEL = SMALL_LEVEL
 
 
 def _with_run(text: str, **run) -> str:

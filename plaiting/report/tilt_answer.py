@@ -1,0 +1,202 @@
+"""The tilt answer of steady runs: which way the bed tilts, how much, and what it goes with.
+
+For each run file, over a steady window of its frames (``--from``, default the fill's end
+recorded by level control, to ``--to``, default the last frame), per tilt estimator (grid,
+mass surface, mass surface with a dome term; docs/tilt_estimator.md): the mean tilt with its
+standard error from 5 s block means and the 95 % interval (:func:`block_mean_se`), the
+spread per frame, the share of frames beyond 5 degrees, and the drift (the slope of the block
+means against time, with its standard error). Then what the tilt (the mass-surface estimate,
+the least noisy line) goes with, frame by frame: the inner-wall gap of the outlet, the bed's
+level, the pull force, the nip speed, the arm position, and the arm's sweep phase
+(:mod:`plaiting.analysis.tilt_companions`; intervals on the effective number of frames).
+Several runs (seeds) are pooled by their per-run means (mean of means, t interval over runs).
+
+    python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--from T] [--to T] [--json]
+
+Prints markdown tables (or JSON). Sign: + when the outer-wall side of the bed is higher.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from plaiting.analysis.tilt_companions import companions, phase_correlation
+from plaiting.analysis.tilt_stats import block_mean_se, mean_ci
+from plaiting.jsonsafe import json_safe
+
+THRESHOLD_DEG = 5.0
+BLOCK_S = 5.0
+ESTIMATORS = {"grid": ("bed_tilt", "deg_series"),
+              "mass": ("bed_tilt", "mass_deg_series"),
+              "mass_domed": ("bed_tilt", "mass_deg_domed_series")}
+
+
+def _arr(x) -> np.ndarray:
+    return np.array([math.nan if v is None else float(v) for v in (x or [])], np.float64)
+
+
+def _drift(block_t: np.ndarray, block_v: np.ndarray) -> dict:
+    """Slope (deg/s) of block means against block times, with its standard error."""
+    if len(block_v) < 3:
+        return {"per_s": None, "se_per_s": None}
+    A = np.column_stack([np.ones(len(block_t)), block_t])
+    coef, res, *_ = np.linalg.lstsq(A, block_v, rcond=None)
+    r = block_v - A @ coef
+    s2 = float(r @ r) / (len(block_v) - 2)
+    cov = s2 * np.linalg.inv(A.T @ A)
+    return {"per_s": float(coef[1]), "se_per_s": float(math.sqrt(cov[1, 1]))}
+
+
+def _blocks(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Block centres (s) and means of a series, blocked as :func:`block_mean_se` does."""
+    m = np.isfinite(t) & np.isfinite(v)
+    tt, vv = t[m], v[m]
+    if len(tt) < 2:
+        return np.zeros(0), np.zeros(0)
+    dt = float(np.median(np.diff(tt)))
+    per = max(1.0, BLOCK_S / dt) if dt > 0 else 1.0
+    k = np.floor((tt - tt[0]) / BLOCK_S + 1e-9).astype(np.int64)
+    keep = [b for b in np.unique(k) if np.count_nonzero(k == b) >= 0.5 * per]
+    return (np.array([tt[0] + BLOCK_S * (b + 0.5) for b in keep]),
+            np.array([vv[k == b].mean() for b in keep]))
+
+
+def estimator_stats(t: np.ndarray, deg: np.ndarray) -> dict:
+    """Mean (of the block means), SE, 95 % interval, sd, share beyond THRESHOLD_DEG and
+    drift of one tilt series (F,) over its measured frames (NaN = none)."""
+    m = np.isfinite(deg)
+    b = block_mean_se(t, deg, BLOCK_S)
+    means = np.asarray(b.get("block_means", []), np.float64)
+    out = {"n_frames": int(m.sum()),
+           "mean_deg": float(means.mean()) if len(means) else None, "se_deg": b.get("se"),
+           "ci_low_deg": b.get("ci_low"), "ci_high_deg": b.get("ci_high"),
+           "n_blocks": b.get("n_blocks"),
+           "sd_deg": float(np.std(deg[m], ddof=1)) if m.sum() > 1 else None,
+           "frac_beyond": float(np.mean(np.abs(deg[m]) > THRESHOLD_DEG)) if m.any() else None}
+    bt, bv = _blocks(t, deg)
+    d = _drift(bt, bv)
+    out.update(drift_deg_per_s=d["per_s"], drift_se_deg_per_s=d["se_per_s"])
+    return out
+
+
+def _window(f, t_from, t_to):
+    """Frame mask (F,) of the window and the fill end used."""
+    from plaiting.analysis.process import fill_end_s
+
+    t = f["frames/time_s"][:].astype(np.float64)
+    pulled = f["tow/pulled_time_s"][:] if "tow/pulled_time_s" in f else np.zeros(0)
+    fill = fill_end_s(f, pulled)
+    lo = t_from if t_from is not None else (fill if fill is not None else t[0])
+    hi = t_to if t_to is not None else t[-1]
+    return (t >= lo - 1e-9) & (t <= hi + 1e-9), lo, hi
+
+
+def run_answer(path: str, t_from: float | None = None, t_to: float | None = None) -> dict:
+    """The tilt answer of one run file (module docstring) as a dict."""
+    from dem.io.reader import open_run
+    from plaiting.metrics import metrics_of
+    from plaiting.sweep.entry import frame_series
+
+    with open_run(path) as f:
+        met = metrics_of(f, ["bed_tilt", "inner_gap"])
+        fs = frame_series(f)
+        win, lo, hi = _window(f, t_from, t_to)
+        import tomllib
+
+        raw = f.attrs["scenario_toml"]
+        scn = tomllib.loads(raw.decode() if isinstance(raw, bytes) else str(raw))
+    t = _arr(met["bed_tilt"]["deg_series_t"])[win]
+    est = {name: estimator_stats(t, _arr(met[g][k])[win]) for name, (g, k) in ESTIMATORS.items()}
+    tilt = _arr(met["bed_tilt"]["mass_deg_series"])[win]
+    comp_series = {
+        "inner_gap_fraction_of_outlet": _arr(met["inner_gap"]["fraction_of_outlet_series"])[win],
+        "bed_level_m": _arr(met["bed_tilt"]["mass_height_series_m"])[win],
+        "pull_force_N": _arr(fs.get("pull_force_N"))[win] if "pull_force_N" in fs else None,
+        "nip_speed_m_per_s": (_arr(fs.get("nip_speed_m_per_s"))[win]
+                              if "nip_speed_m_per_s" in fs else None),
+        "arm_x_m": _arr(fs.get("arm_x_m"))[win] if "arm_x_m" in fs else None,
+    }
+    comp_series = {k: v for k, v in comp_series.items() if v is not None and len(v) == len(t)}
+    period = float(scn.get("emitter", {}).get("period_s") or 0.0)
+    return {"run": path, "from_s": float(lo), "to_s": float(hi), "estimators": est,
+            "companions": companions(tilt, comp_series),
+            "arm_phase": phase_correlation(t, tilt, period) if period else None,
+            "means": {"bed_level_m": float(np.nanmean(comp_series["bed_level_m"])),
+                      "inner_gap_fraction_of_outlet": float(np.nanmean(
+                          comp_series["inner_gap_fraction_of_outlet"]))}}
+
+
+def pooled(answers: list[dict]) -> dict:
+    """Over runs (seeds): per estimator the mean of the run means with its t interval."""
+    out = {}
+    for name in ESTIMATORS:
+        vals = [a["estimators"][name]["mean_deg"] for a in answers
+                if a["estimators"][name]["mean_deg"] is not None]
+        out[name] = mean_ci(vals)
+    return out
+
+
+def _f(x, fmt="{:+.2f}") -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+        fmt.format(x)
+
+
+def markdown(answers: list[dict]) -> str:
+    lines = []
+    for a in answers:
+        lines += [f"### {a['run']}: {a['from_s']:g}-{a['to_s']:g} s", "",
+                  "| estimator | mean | SE | 95 % interval | sd per frame | beyond 5° | "
+                  "drift (°/s) | frames |", "|---|---|---|---|---|---|---|---|"]
+        for name, e in a["estimators"].items():
+            lines.append(
+                f"| {name} | {_f(e['mean_deg'])}° | {_f(e['se_deg'], '{:.2f}')}° | "
+                f"{_f(e['ci_low_deg'])} to {_f(e['ci_high_deg'])}° | "
+                f"{_f(e['sd_deg'], '{:.1f}')}° | {_f(e['frac_beyond'], '{:.0%}')} | "
+                f"{_f(e.get('drift_deg_per_s'), '{:+.3f}')} ± "
+                f"{_f(e.get('drift_se_deg_per_s'), '{:.3f}')} | {e['n_frames']} |")
+        lines += ["", "| goes with (mass tilt) | r | 95 % interval | N eff | |",
+                  "|---|---|---|---|---|"]
+        for name, c in a["companions"].items():
+            said = {True: "yes", False: "no"}.get(c["goes_with"], "")
+            lines.append(f"| {name} | {_f(c['r'])} | {_f(c['ci_low'])} to {_f(c['ci_high'])} "
+                         f"| {_f(c['n_eff'], '{:.0f}')} | {said} |")
+        p = a.get("arm_phase")
+        if p:
+            lines.append(f"| arm phase (T {p['period_s']:g} s) | R {_f(p['R'], '{:.2f}')} | "
+                         f"swing {_f(p['amplitude_deg'], '{:.1f}')}° at phase "
+                         f"{_f(p['peak_phase'], '{:.2f}')} | {_f(p['n_eff'], '{:.0f}')} | "
+                         f"p {_f(p['p_value'], '{:.2g}')} |")
+        lines.append("")
+    if len(answers) > 1:
+        lines += ["### over runs", "", "| estimator | mean of means | 95 % interval | runs |",
+                  "|---|---|---|---|"]
+        for name, c in pooled(answers).items():
+            lines.append(f"| {name} | {_f(c.get('mean'))}° | {_f(c.get('ci_low'))} to "
+                         f"{_f(c.get('ci_high'))}° | {c.get('n')} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plaiting.report.tilt_answer",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="complete run files (RUN.h5)")
+    ap.add_argument("--from", dest="t_from", type=float, default=None,
+                    help="window start (s; default: the fill's end)")
+    ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    a = ap.parse_args(argv)
+    answers = [run_answer(p, a.t_from, a.t_to) for p in a.runs]
+    if a.json:
+        print(json.dumps(json_safe({"runs": answers, "pooled": pooled(answers)}), indent=1))
+    else:
+        print(markdown(answers))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

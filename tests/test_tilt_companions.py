@@ -1,0 +1,110 @@
+"""What the tilt goes with (plaiting.analysis.tilt_companions): correlations whose intervals
+respect the frames' own correlation, checked on synthetic series of known correlation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plaiting.analysis.tilt_companions import correlation, effective_n, phase_correlation
+
+
+def _ar1(rng, n, rho):
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0]
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + math.sqrt(1 - rho * rho) * e[i]
+    return x
+
+
+def test_effective_n_of_white_noise_is_n_and_of_ar1_pairs_is_bretherton():
+    rng = np.random.default_rng(1)
+    n = 4000
+    assert effective_n(rng.standard_normal(n), rng.standard_normal(n)) == pytest.approx(
+        n, rel=0.1)
+    # two AR(1) series of rho 0.8: N_eff = N (1 - rho^2) / (1 + rho^2) = 0.2195 N
+    x, y = _ar1(rng, n, 0.8), _ar1(rng, n, 0.8)
+    assert effective_n(x, y) / n == pytest.approx((1 - 0.64) / (1 + 0.64), rel=0.15)
+
+
+def test_a_known_correlation_is_found_inside_its_interval():
+    rng = np.random.default_rng(2)
+    x = _ar1(rng, 2000, 0.6)
+    y = 0.5 * x + math.sqrt(1 - 0.25) * _ar1(rng, 2000, 0.6)  # r = 0.5
+    c = correlation(x, y)
+    assert c["ci_low"] < 0.5 < c["ci_high"] and c["goes_with"]
+    assert c["r"] == pytest.approx(0.5, abs=0.06)
+
+
+def test_independent_correlated_series_are_rarely_called_companions():
+    """Two independent AR(1) series (rho 0.7, 180 frames, as 90 s of frames at 0.5 s): the
+    95 % interval must exclude zero in about 5 % of trials (tolerance: at most 10 % of 300);
+    with the frames counted as independent it would be ~20 %."""
+    rng = np.random.default_rng(3)
+    hits = sum(bool(correlation(_ar1(rng, 180, 0.7), _ar1(rng, 180, 0.7))["goes_with"])
+               for _ in range(300))
+    assert hits <= 30
+
+
+def test_gaps_and_constant_series_give_none_not_numbers():
+    x = np.array([1.0, np.nan, 2.0, 3.0, np.nan, 5.0])
+    c = correlation(x, np.ones(6))
+    assert c["r"] is None and c["goes_with"] is None
+    assert correlation([1.0, 2.0], [2.0, 1.0])["r"] is None
+
+
+def test_phase_correlation_finds_a_swing_at_the_sweep_period():
+    rng = np.random.default_rng(4)
+    T = 5.4
+    t = np.arange(0, 90, 0.5)
+    tilt = 3.0 * np.sin(2 * math.pi * (t / T - 0.25)) + 2.0 * rng.standard_normal(len(t))
+    p = phase_correlation(t, tilt, T)
+    assert p["amplitude_deg"] == pytest.approx(3.0, abs=0.6)
+    # sin(2 pi (phase - 0.25)) peaks at phase 0.5
+    assert abs(((p["peak_phase"] - 0.5) + 0.5) % 1.0 - 0.5) < 0.05
+    assert p["p_value"] < 1e-3
+    flat = phase_correlation(t, 2.0 * rng.standard_normal(len(t)), T)
+    assert flat["p_value"] > 0.01
+
+
+def test_estimator_stats_mean_spread_and_drift_of_a_known_series():
+    """A tilt of 2 deg + 0.05 deg/s drift + noise: the block mean, the share beyond 5 deg and
+    the drift (tolerance: 3 of its standard errors) come back."""
+    from plaiting.report.tilt_answer import estimator_stats
+
+    rng = np.random.default_rng(5)
+    t = np.arange(0.0, 90.0, 0.5)
+    deg = 2.0 + 0.05 * (t - 45.0) + 1.0 * rng.standard_normal(len(t))
+    deg[::7] = np.nan  # unmeasured frames drop out
+    e = estimator_stats(t, deg)
+    assert e["mean_deg"] == pytest.approx(2.0, abs=0.3)
+    assert abs(e["drift_deg_per_s"] - 0.05) < 3 * e["drift_se_deg_per_s"]
+    m = np.isfinite(deg)
+    assert e["frac_beyond"] == pytest.approx(np.mean(np.abs(deg[m]) > 5.0))
+    assert e["n_frames"] == m.sum() and e["n_blocks"] == 18
+
+
+def test_tilt_answer_of_a_run_file(tmp_path):
+    """The command runs on a real (small, level-controlled) run file and gives every
+    estimator and companion."""
+    import subprocess
+    import sys
+
+    from conftest import SMALL_LEVEL, write_scenario
+
+    from plaiting.run_loop import execute, load_model
+
+    scn = write_scenario(tmp_path, SMALL_LEVEL)
+    out = str(tmp_path / "r.h5")
+    execute(load_model(scn, sim_time_s=3.0), out)
+    r = subprocess.run([sys.executable, "-m", "plaiting.report.tilt_answer", out, "--from",
+                        "0", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    ans = json.loads(r.stdout)["runs"][0]
+    assert set(ans["estimators"]) == {"grid", "mass", "mass_domed"}
+    assert "inner_gap_fraction_of_outlet" in ans["companions"]
