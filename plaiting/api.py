@@ -187,11 +187,11 @@ class RunData:
 def load_run(path: str | os.PathLike) -> RunData:
     """Read run file ``path`` (or a killed run's ``path.partial``) into a :class:`RunData`."""
     import json
-    import tomllib
 
     from dem.io.reader import RunFileError, open_run, resolve
     from dem.io.runfile import FRAME_STATS
     from plaiting.errors import InputError
+    from plaiting.scenario import stored_tables
 
     p = resolve(os.fspath(path))
     try:  # the one checked reader (layout, index, checksums)
@@ -208,7 +208,7 @@ def load_run(path: str | os.PathLike) -> RunData:
         return RunData(
             path=p, status=str(attr("status")), seed=int(attr("seed", -1)),
             versions=json.loads(attr("versions", "{}") or "{}"),
-            scenario=tomllib.loads(str(attr("scenario_toml"))),
+            scenario=stored_tables(f.attrs),
             geometry={k: v.item() if hasattr(v, "item") else v
                       for k, v in f["geometry"].attrs.items()} if "geometry" in f else {},
             tow_attrs={k: v.item() if hasattr(v, "item") else v

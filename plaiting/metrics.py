@@ -19,6 +19,7 @@ import h5py
 from plaiting.analysis.process import ANALYSERS, OPTIONAL_ANALYSERS
 from plaiting.analysis.run_metrics import ALWAYS, all_metrics
 from plaiting.errors import InputError, nearest
+from plaiting.scenario import stored_text
 
 MODEL1D = "model1d"
 KNOWN = (*ALWAYS, *ANALYSERS, *OPTIONAL_ANALYSERS, MODEL1D)  # every name that can be asked for
@@ -45,8 +46,7 @@ def metrics_of(f: h5py.File, analyses=None) -> dict:
     if want_1d and "density_profile" in out:
         from plaiting.model1d.beside import beside_dem
 
-        text = f.attrs.get("scenario_toml", "")
-        out[MODEL1D] = beside_dem(text.decode() if isinstance(text, bytes) else str(text), out)
+        out[MODEL1D] = beside_dem(stored_text(f.attrs), out)
     return out
 
 

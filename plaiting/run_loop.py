@@ -38,7 +38,7 @@ from plaiting.geometry import WALL_PARTS
 from plaiting.model import Model
 from plaiting.provenance import versions
 from plaiting.runlog import RunMonitor
-from plaiting.scenario import to_toml
+from plaiting.scenario import stored_text, to_toml
 from plaiting.scene import Scene, build_scene, plastic_step
 
 PULLER_CHECK_S = 0.1  # how often the puller looks at the outlet column before it starts
@@ -336,8 +336,7 @@ def _keep_state(writer: RunFileWriter, t_s: float) -> None:
     folder = states_dir(writer.path)
     os.makedirs(folder, exist_ok=True)
     attrs = writer.f.attrs
-    text = attrs["scenario_toml"]
-    text = text.decode() if isinstance(text, bytes) else str(text)
+    text = stored_text(attrs)
     vers = json.loads(attrs.get("versions", "{}"))
     ensure_free(folder, len(blob), "a kept state")
     state.write(os.path.join(folder, f"t{t_s:010.3f}{state.SUFFIX}"), blob, text,

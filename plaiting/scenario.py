@@ -632,6 +632,23 @@ def _override_of(key: str | None, overrides: list[str]) -> str | None:
     return hits[-1] if hits else None
 
 
+def stored_text(attrs: Mapping) -> str:
+    """The scenario text a run file (or checkpoint) stores, from its root attributes
+    (``attrs["scenario_toml"]``, bytes or str); "" when there is none."""
+    v = attrs.get("scenario_toml", "")
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def stored_tables(attrs: Mapping) -> dict:
+    """The stored scenario's tables (``{"jbox": {...}, ...}``, not validated), {} when the
+    file stores none or its text is not TOML. Validate with :func:`validate` where the
+    compiled definitions are needed."""
+    try:
+        return tomllib.loads(stored_text(attrs))
+    except tomllib.TOMLDecodeError:
+        return {}
+
+
 def to_toml(scn: ScenarioDef) -> str:
     """The validated scenario, every default filled in, as TOML text (stored in outputs);
     written by tomli-w. Absent optional values (derived at compile time) are left out."""

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from collections import defaultdict
 
 import h5py
@@ -47,6 +46,7 @@ import numpy as np
 
 from plaiting.geometry import AS_BUILT, JBoxGeometry
 from plaiting.jsonsafe import json_safe
+from plaiting.scenario import stored_tables
 
 from .bed_mass_tilt import mass_tilt_frame, summarise_mass_tilt
 from .bed_order import (
@@ -80,13 +80,7 @@ SETTLE_FRACTION = 0.5  # scrumple: a sweep's tow is measured half a sweep after 
 
 
 def _scenario(f: h5py.File) -> dict:
-    text = f.attrs.get("scenario_toml", "")
-    if isinstance(text, bytes):
-        text = text.decode()
-    try:
-        return tomllib.loads(str(text))
-    except tomllib.TOMLDecodeError:
-        return {}
+    return stored_tables(f.attrs)
 
 
 def _speed(section: dict, key: str = "speed_m_per_min") -> float | None:

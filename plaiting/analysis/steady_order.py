@@ -27,11 +27,11 @@ tracker is fed from ``from_s`` on, so such a segment counts only if a steady fra
 from __future__ import annotations
 
 import math
-import tomllib
 
 import numpy as np
 
 from plaiting.geometry import JBoxGeometry
+from plaiting.scenario import stored_tables
 
 from .bed_order import (
     LiftTracker,
@@ -146,8 +146,7 @@ def steady_from_run(f, metrics: dict, from_s: float | None = None) -> dict:
     order = steady_order(frames(), geom, tow, tg["laid_time_s"][:], pulled,
                          tg["arc_length_m"][:], t0, lo.get("scrumple_length_m"),
                          lo.get("plaiting_layer_length_m"))
-    text = f.attrs.get("scenario_toml", "")
-    sc = tomllib.loads(text.decode() if isinstance(text, bytes) else str(text))
+    sc = stored_tables(f.attrs)
     em, pu = sc.get("emitter", {}), sc.get("puller", {})
     period = em.get("period_s") if em.get("enabled", True) else None
     pull = pu.get("speed_m_per_min")

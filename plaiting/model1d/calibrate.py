@@ -36,7 +36,7 @@ from plaiting.model1d.equations import wall_stresses
 from plaiting.model1d.params import params_from_scenario
 from plaiting.model1d.report import wall_forces
 from plaiting.model1d.solve import push, steady
-from plaiting.scenario import validate
+from plaiting.scenario import stored_tables, validate
 
 G = STANDARD_GRAVITY_M_PER_S2
 LATE = 0.2
@@ -111,11 +111,7 @@ def compare_run(path: str) -> dict:
     with h5py.File(path, "r") as f:
         if "contacts" not in f:
             return {"reason": "run recorded no contacts: rerun with --set outputs.contacts=true"}
-        text = f.attrs["scenario_toml"]
-        text = text.decode() if isinstance(text, bytes) else str(text)
-        import tomllib
-
-        scn = validate(tomllib.loads(text), path)
+        scn = validate(stored_tables(f.attrs), path)
         geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
         metrics = all_metrics(f, {"density_profile", "stress", "bed_tilt", "residence"})
         from plaiting.model1d.beside import _inlet_fill_m

@@ -19,7 +19,6 @@ from __future__ import annotations
 import html
 import json
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +40,7 @@ from plaiting.report.html import (
 )
 from plaiting.report.page_head import DEFINITIONS, attr, fill_note, run_header
 from plaiting.report.snapshots import fig_snapshots
+from plaiting.scenario import stored_tables, stored_text
 
 RUN_ANALYSES = ["bed_tilt", "inner_gap", "density_profile", "residence", "layer_order"]
 RUN_ANALYSES += [a for a in dislocation_figs.ANALYSES if a not in RUN_ANALYSES]
@@ -261,14 +261,11 @@ def write_run_report(path: Path, out: Path, threshold: float, times: list[float]
     with h5py.File(path, "r") as f:
         attrs = {k: attr(f, k) for k in ("status", "seed", "stop_reason", "wall_s", "steps")
                  if k in f.attrs}
-        try:
-            scenario = tomllib.loads(str(attr(f, "scenario_toml")))
-        except tomllib.TOMLDecodeError:
-            scenario = {}
+        scenario = stored_tables(f.attrs)
         snap, snap_note = fig_snapshots(f, out, times, scenario)
         header = run_header(path, f, scenario)
         up_front = fill_note(f, scenario, m)
-        model = profiles_beside(str(attr(f, "scenario_toml")), m.get("density_profile") or {})
+        model = profiles_beside(stored_text(f.attrs), m.get("density_profile") or {})
         rho_full = packing_scale(dict(f["tow"].attrs), float(f["geometry"].attrs.get(
             "depth_m", 0.0))) if "tow" in f and "geometry" in f else None
     bt = m.get("bed_tilt") or {}

@@ -28,6 +28,7 @@ import numpy as np
 from plaiting.analysis.tilt_companions import companions, phase_correlation
 from plaiting.analysis.tilt_stats import block_mean_se, mean_ci
 from plaiting.jsonsafe import json_safe
+from plaiting.scenario import stored_tables
 
 THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0
@@ -106,10 +107,7 @@ def run_answer(path: str, t_from: float | None = None, t_to: float | None = None
         met = metrics_of(f, ["bed_tilt", "inner_gap"])
         fs = frame_series(f)
         win, lo, hi = _window(f, t_from, t_to)
-        import tomllib
-
-        raw = f.attrs["scenario_toml"]
-        scn = tomllib.loads(raw.decode() if isinstance(raw, bytes) else str(raw))
+        scn = stored_tables(f.attrs)
     t = _arr(met["bed_tilt"]["deg_series_t"])[win]
     est = {name: estimator_stats(t, _arr(met[g][k])[win]) for name, (g, k) in ESTIMATORS.items()}
     tilt = _arr(met["bed_tilt"]["mass_deg_series"])[win]
