@@ -58,14 +58,11 @@ class TiltController:
     noise_deg: float
     setpoint_deg: float
     rng: np.random.Generator
+    # when the next reading is due (s): the run loop's one sampling clock (an AfterPeriod)
+    # starts from it, so a resumed or forked run samples where the unbroken one did
     next_sample_s: float = 0.0
     log: dict = field(default_factory=lambda: {"time_s": [], "tilt_measured_deg": [],
                                                "speed_ratio": []})
-
-    def due(self, time_s: float) -> bool:
-        """Whether a reading is due at ``time_s`` (s); the run loop asks the same of a
-        :class:`dem.triggers.AfterPeriod` built from ``next_sample_s``."""
-        return time_s >= self.next_sample_s
 
     def sample(self, time_s: float, tilt_deg: float) -> float:
         """Take one reading (true tilt + noise), update the law; returns the nip speed."""

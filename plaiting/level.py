@@ -38,6 +38,8 @@ class LevelController:
     target_m: float
     fill_ratio: float
     sample_period_s: float
+    # when the next reading is due (s): the run loop's one sampling clock (an AfterPeriod)
+    # starts from it, so a resumed or forked run samples where the unbroken one did
     next_sample_s: float = 0.0
     fill_end_s: float | None = None
     speed_m_per_s: float = 0.0
@@ -46,11 +48,6 @@ class LevelController:
 
     def __post_init__(self) -> None:
         self.speed_m_per_s = self.fill_ratio * self.feed_speed_m_per_s
-
-    def due(self, time_s: float) -> bool:
-        """Whether a reading is due at ``time_s`` (s); the run loop asks the same of a
-        :class:`dem.triggers.AfterPeriod` built from ``next_sample_s``."""
-        return time_s >= self.next_sample_s
 
     def sample(self, time_s: float, level_m: float) -> float:
         """One level reading (m; NaN = no packed bed, read as 0); returns the nip speed."""

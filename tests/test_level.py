@@ -20,7 +20,7 @@ def _tank(ctl: LevelController, t_end: float, dt: float = 0.01, lag_s: float = 0
     speed = ctl.speed_m_per_s
     while t < t_end:
         level = max(0.0, (stored - 10.0) * 0.01)
-        if ctl.due(t):
+        if t >= ctl.next_sample_s:  # the loop's AfterPeriod clock
             seen = hist[-int(lag_s / dt) - 1][1] if lag_s and len(hist) > lag_s / dt else level
             speed = ctl.sample(t, seen if seen > 0 else math.nan)
         stored += (U - speed) * dt

@@ -80,7 +80,7 @@ def test_controller_samples_on_its_period_with_noise():
     speeds = []
     t = 0.0
     while t < 100.0:
-        if c.due(t):
+        if t >= c.next_sample_s:  # the loop's AfterPeriod clock
             speeds.append(c.sample(t, 3.0))
         t += 0.01
     assert len(c.log["time_s"]) == 100
