@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from dem.guards import GuardState
 from dem.io.atomic import write_bytes_atomic
 from dem.io.digests import frames_digest
-from dem.io.space import ensure_free
+from dem.io.diskspace import ensure_free
 from plaiting.scene import Scene
 
 VERSION = 2
@@ -100,7 +100,7 @@ def save(run_path: str, ck: Checkpoint, attrs, run_file=None) -> Checkpoint:
     """Write ``ck`` atomically beside the run file whose root attributes are ``attrs``;
     returns the restored copy the run must continue from. ``run_file``: the open run file,
     whose frames the header's progress records (:func:`progress`). A full disk raises
-    :class:`dem.io.space.DiskFullError` before anything is written; any failure leaves the
+    :class:`dem.io.diskspace.DiskFullError` before anything is written; any failure leaves the
     previous checkpoint in place and no temporary behind."""
     blob = pickle.dumps(ck, protocol=pickle.HIGHEST_PROTOCOL)
     head = json.dumps({"identity": identity(attrs), "nbytes": len(blob),

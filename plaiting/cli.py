@@ -245,7 +245,7 @@ def _print_metrics(res: dict, as_json: bool) -> None:
 def _analyse_and_store(args) -> dict | int:
     """``analyse --store``: the metrics, stored beside the run file (never in it: see
     plaiting.analysis.stored); a full disk prints them, says so in one line and is exit 1."""
-    from dem.io.space import is_disk_full
+    from dem.io.diskspace import is_disk_full
     from plaiting.analysis.stored import analysis_path, identity_of, write_analysis
 
     if args.run.endswith(".partial"):

@@ -8,7 +8,7 @@ it, the run file gets the frame, the tow records and the buffered series, and is
 Ctrl-C or SIGTERM ends the run cleanly: the file is closed as 'interrupted' under its final
 name. A tripped guard closes it as 'failed', keeping every frame written. Before each frame
 and checkpoint the free disk space is checked against what the write can take
-(:mod:`dem.io.space`): a full disk stops the run as 'failed' with every flushed frame whole
+(:mod:`dem.io.diskspace`): a full disk stops the run as 'failed' with every flushed frame whole
 and its last checkpoint in place, and :class:`DiskFull` (exit 1) says to free space and
 resume. A run holds its output's writer lock (:mod:`dem.io.lock`) from start to close.
 
@@ -29,9 +29,9 @@ import numpy as np
 
 from dem.chain import joint_gaps
 from dem.guards import GuardLimits, GuardState, Remedies, StabilityError
+from dem.io.diskspace import DiskFullError, ensure_free, is_disk_full
 from dem.io.lock import writer_lock
 from dem.io.runfile import RunFileWriter, WallPolyline
-from dem.io.space import DiskFullError, ensure_free, is_disk_full
 from dem.triggers import AfterPeriod, EveryInterval, EverySteps
 from plaiting import checkpoint, state
 from plaiting.geometry import WALL_PARTS

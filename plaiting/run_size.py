@@ -14,7 +14,7 @@ The estimate adds what each stored piece takes (sizes in bytes):
 - the layout itself (groups, walls, one partly filled chunk per growing dataset): 1 MB.
 
 It is an estimate, not a bound: pull-off takes tow out of the box, so a run usually stays
-below it, and the run still checks the free space before every frame (dem.io.space). The
+below it, and the run still checks the free space before every frame (dem.io.diskspace). The
 refusal names the estimate and the free space, so the user can lengthen the frame interval
 or free space.
 """
@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import os
 
-from dem.io.space import free_bytes
+from dem.io.diskspace import free_bytes
 from plaiting.errors import InputError
 from plaiting.model import Model
 

@@ -28,7 +28,7 @@ import h5py
 
 from dem.io.atomic import write_bytes_atomic
 from dem.io.digests import frames_digest
-from dem.io.space import ensure_free
+from dem.io.diskspace import ensure_free
 
 FORMAT, VERSION = "jbox-analysis", 1
 SUFFIX = ".analysis.json"
@@ -67,7 +67,7 @@ def write_analysis(run_path: str | os.PathLike, metrics: dict, of: dict | None =
 
     ``of``: the run's :func:`identity` when the metrics were computed (default: read now;
     call under the run's writer lock so that no resume changes it meanwhile). Raises
-    :class:`dem.io.space.DiskFullError` (nothing written) when it does not fit.
+    :class:`dem.io.diskspace.DiskFullError` (nothing written) when it does not fit.
     """
     run_path = os.fspath(run_path)
     of = of if of is not None else identity_of(run_path)
