@@ -65,6 +65,7 @@ from .density import centreline_edges, default_ds_m, mass_along_centreline, summ
 from .fields import FieldAccumulator
 from .inner_gap import inner_gap_frame, summarise_inner_gap
 from .layer_order import layer_order
+from .level_hold import level_hold
 from .pillowing import PillowTracker, slipping_groups
 from .residence import residence
 from .scrumple import crimp_wavelength_m, summarise_scrumple, sweep_folds, sweep_windows
@@ -72,7 +73,8 @@ from .stress import StressAccumulator, branch_tensors, force_on_b, wall_forces
 from .tension import tension
 
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
-             "density_profile", "stress", "bend_displacement", "pillowing", "tension")
+             "density_profile", "stress", "bend_displacement", "pillowing", "tension",
+             "level_hold")
 OPTIONAL_ANALYSERS = ("fields",)  # run only when asked for by name
 MIN_ORDER = 20  # segments a bed (or inlet section) needs for its order to count
 LATE_FRACTION = 0.2  # density and stress average over the last 20 % of the run's frames
@@ -400,6 +402,8 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
             out["tension"] = null_result("run recorded no pull force series",
                                          ("mean_N", "std_N", "peak_frequencies_hz"))
         cost["tension"] += time.perf_counter() - t0
+    if "level_hold" in want:
+        out["level_hold"] = _level_hold(f, feed)
     if fields is not None:
         out["fields"] = fields.result()
     out["analysis_info"] = {
@@ -409,6 +413,24 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         "analysers": sorted(want),
     }
     return json_safe(out)
+
+
+def _level_hold(f: h5py.File, feed: float | None) -> dict:
+    """V = U and the level held over the last minute (:mod:`.level_hold`), from the level
+    controller's readings; a null result for a run without level control."""
+    lc = f["level_control"] if "level_control" in f else None
+    if lc is None or "time_s" not in lc or not feed:
+        return null_result("run had no level control (no /level_control readings)",
+                           ("nip_ratio_mean", "level_mean_m", "v_equals_u", "level_held"))
+    ser = f["series"] if "series" in f else {}
+    st, stored = None, None
+    if all(k in ser for k in ("time_s", "emitted_m", "pulled_m")):
+        n = min(len(ser["time_s"]), len(ser["emitted_m"]), len(ser["pulled_m"]))
+        st = ser["time_s"][:n]
+        stored = ser["emitted_m"][:n] - ser["pulled_m"][:n]
+    return level_hold(lc["time_s"][:], lc["level_m"][:], lc["nip_speed_m_per_s"][:], feed,
+                      float(lc.attrs.get("target_m", float("nan"))), series_t_s=st,
+                      stored_m=stored)
 
 
 def _wall_parts(f: h5py.File) -> dict[int, str]:
