@@ -386,3 +386,55 @@ def test_a_rewritten_start_state_is_another_run(tmp_path, scheduler):
     (out / f"{plan.runs[0].name}.h5").unlink()
     _, verdicts = check_sweep(plan2, out)
     assert verdicts[0].state == "differs" and "another start state" in verdicts[0].why
+
+
+def test_a_run_killed_mid_sweep_goes_on_from_its_checkpoint(tmp_path):
+    """A sweep run killed after its first checkpoint is resumed by the next sweep (not run
+    from the start) and ends with the frames of an unbroken run."""
+    import dataclasses
+    import signal as _signal
+
+    from plaiting.sweep.runner import resumable, run_one
+
+    d = tmp_path
+    plan = _plan(d, sim=2.0)
+    spec = plan.runs[0]
+    out = d / "runs"
+    out.mkdir()
+    path = out / f"{spec.name}.h5"
+    # the run as the sweep would start it, in its own process, killed after 1 s of its 2
+    code = textwrap.dedent(f"""
+        from plaiting.model import compile_model
+        from plaiting.run_loop import execute
+        from plaiting.scenario import load
+        execute(compile_model(load({str(plan.base)!r}, {list(spec.overrides)!r}
+                                   + ["run.checkpoint_interval_s=1.0"])), {str(path)!r})
+    """)
+    # the checkpoint interval is part of the scenario: plan it the same way
+    from plaiting.model import compile_model
+    from plaiting.scenario import load
+    from plaiting.sweep.plan import planned_digest
+
+    ov = tuple(spec.overrides) + ("run.checkpoint_interval_s=1.0",)
+    spec = dataclasses.replace(spec, overrides=ov, scenario_sha256=planned_digest(
+        compile_model(load(str(plan.base), list(ov)))))
+    p = subprocess.Popen([sys.executable, "-c", code])
+    ck = Path(str(path) + ".ckpt")
+    t0 = time.time()
+    while not ck.exists() and time.time() - t0 < 120:
+        time.sleep(0.01)
+    p.send_signal(_signal.SIGKILL)
+    p.wait()
+    assert ck.exists() and Path(str(path) + ".partial").exists()
+    assert resumable(path, spec)
+    assert not resumable(path, dataclasses.replace(spec, seed=spec.seed + 5))
+    assert not resumable(path, dataclasses.replace(spec, scenario_sha256="0" * 64))
+    row = run_one(str(plan.base), spec, str(out), ["bed_tilt"], "run", str(d / "led"))
+    assert row["status"] == "complete" and row.get("resumed") is True
+    ref = d / "ref.h5"
+    from plaiting.run_loop import execute
+
+    execute(compile_model(load(str(plan.base), list(spec.overrides))), str(ref))
+    with h5py.File(path) as a, h5py.File(ref) as b:
+        for k in ("time_s", "position_m", "seg_id"):
+            np.testing.assert_array_equal(a[f"frames/{k}"][:], b[f"frames/{k}"][:])

@@ -24,7 +24,9 @@ code with this code's trajectory fingerprint, is skipped, even with its run file
 complete run file of the planned digest and seed without an entry is analysed and entered; a
 run whose entry or complete file holds another scenario or seed is refused before anything is
 written (``redo_changed`` runs it again); a stale entry (another fingerprint) is run again
-(``keep_stale`` keeps it); anything else (missing, failed, interrupted, partial) is run. A
+(``keep_stale`` keeps it); a run stopped part-way (killed or interrupted) whose checkpoint
+holds its planned scenario and seed goes on from that checkpoint (:func:`resumable`);
+anything else (missing, failed, a stop without a usable checkpoint) is run. A
 failing run is a row with ``status = 'failed'`` and its error, no entry; it never stops the
 sweep. The summary is rewritten after every finished run, so an interrupted sweep leaves a
 table of what finished, and every finished run's entry.
@@ -101,6 +103,37 @@ def _file_attrs(path: Path) -> dict:
         return {"wall_s": math.nan, "stop_reason": ""}
 
 
+def resumable(path: Path, spec: RunSpec) -> bool:
+    """Whether the run stopped part-way (killed: ``.partial``; interrupted: status
+    ``interrupted``) with a checkpoint that ``jbox resume`` accepts (its identity and the
+    frames it was made after), holding this run's planned scenario and seed: then the sweep
+    goes on from the checkpoint instead of starting the run again."""
+    from dem.io.reader import open_run
+    from plaiting import checkpoint
+    from plaiting.provenance import versions
+    from plaiting.scenario import stored_text
+    from plaiting.sweep.entry import scenario_digest
+
+    ck = Path(checkpoint.ckpt_path(str(path)))
+    part = Path(str(path) + ".partial")
+    src = part if part.exists() else path
+    if not ck.exists() or not src.exists():
+        return False
+    try:
+        with open_run(str(src)) as f:
+            if src == path and f.attrs.get("status") != "interrupted":
+                return False
+            if spec.scenario_sha256 and scenario_digest(stored_text(f.attrs)) != \
+                    spec.scenario_sha256:
+                return False
+            if int(f.attrs.get("seed", -1)) != spec.seed:
+                return False
+            checkpoint.check_identity(str(path), f, versions())
+    except Exception:  # anything not resumable is run again from the start
+        return False
+    return True
+
+
 def _rm(path: Path) -> None:
     for p in (path, Path(str(path) + ".partial"), Path(str(path) + ".ckpt")):
         if p.exists():
@@ -138,9 +171,16 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             from plaiting.run_loop import execute
             from plaiting.scenario import load
 
-            _rm(path)
-            model = compile_model(load(base, list(spec.overrides)))
-            execute(model, str(path))
+            if resumable(path, spec):  # a stopped sweep loses no finished checkpoint
+                from plaiting.run_loop import resume
+
+                log.info(f"{spec.name}: resuming from its checkpoint")
+                resume(str(path))
+                row["resumed"] = True
+            else:
+                _rm(path)
+                model = compile_model(load(base, list(spec.overrides)))
+                execute(model, str(path))
         row["status"] = file_status(path)
         row["wall_s"] = _file_attrs(path)["wall_s"]
         if row["status"] != "complete":
