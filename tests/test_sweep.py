@@ -218,3 +218,20 @@ def test_cli_sweep_dry_run_and_errors(tmp_path, capsys):
     args = p.parse_args(["report", str(tmp_path / "missing"), "-o", str(tmp_path / "r")])
     with pytest.raises(InputError, match="input not found"):
         args.func(args)
+
+
+def test_runs_start_seed_by_seed(tmp_path):
+    """Every setting of the first seed starts before any run of the second."""
+    from plaiting.sweep.runner import start_order
+
+    plan = load_sweep(_write(tmp_path, """
+[sweep]
+base = "small.toml"
+seeds = [3, 1]
+mode = "list"
+[sweep.parameters]
+"emitter.period_s" = [3.0, 4.0, 5.0]
+"""))
+    order = start_order(plan.runs, list(plan.sweep.seed_list))
+    assert [s.seed for s in order] == [3, 3, 3, 1, 1, 1]
+    assert [s.params["emitter.period_s"] for s in order] == [3.0, 4.0, 5.0] * 2

@@ -28,7 +28,9 @@ written (``redo_changed`` runs it again); a stale entry (another fingerprint) is
 holds its planned scenario and seed goes on from that checkpoint (:func:`resumable`);
 anything else (missing, failed, a stop without a usable checkpoint) is run. A
 failing run is a row with ``status = 'failed'`` and its error, no entry; it never stops the
-sweep. The summary is rewritten after every finished run, so an interrupted sweep leaves a
+sweep. Runs start seed by seed (every setting of the first seed, then of the next), so a
+sweep stopped part-way holds whole seeds: paired comparisons of every setting. The summary
+is rewritten after every finished run, so an interrupted sweep leaves a
 table of what finished, and every finished run's entry.
 """
 
@@ -343,6 +345,14 @@ def _refuse_changed(verdicts, led: Path) -> None:
                      "jbox sweep --check lists every run")
 
 
+def start_order(runs: list[RunSpec], seeds: list[int]) -> list[RunSpec]:
+    """The order runs start in: seed by seed (every setting of the first seed, then of the
+    next), so a sweep stopped part-way holds whole seeds (paired comparisons of every
+    setting), not whole settings."""
+    return sorted(runs, key=lambda s: (seeds.index(s.seed) if s.seed in seeds else len(seeds),
+                                       s.index))
+
+
 def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True,
               ledger: str | Path | None = None, redo_changed: bool = False,
@@ -376,7 +386,8 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
         elif v.state == "differs":
             log.warning("differs: %s: %s (%s)", v.name, v.why,
                         "run again" if redo_changed else "refused")
-    todo = [s for s in plan.runs if mode[s.index] != "ledger"]
+    todo = start_order([s for s in plan.runs if mode[s.index] != "ledger"],
+                       list(plan.sweep.seed_list))
     n_workers = min(workers or os.cpu_count() or 1, max(1, len(todo)))
     # before the folder: bad input (an unreachable scheduler) touches nothing
     client, cluster = _client(n_workers, scheduler) if todo else (None, None)
@@ -397,9 +408,10 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, *, workers: int | None = Non
                 rows[spec.index] = run_one(str(plan.base), spec, str(d), analyses, "ledger",
                                            str(led))
                 n_failed += rows[spec.index]["status"] != "complete"
-        for spec in todo:
+        for k, spec in enumerate(todo):
             fut = client.submit(run_one, str(plan.base), spec, str(d), analyses,
                                 mode[spec.index], str(led), pure=False,
+                                priority=len(todo) - k,  # the workers take them in this order
                                 key=f"jbox-run-{spec.index}-{spec.name}-{time.time_ns()}")
             futures[fut] = spec
         write_summary(d, list(rows.values()))
