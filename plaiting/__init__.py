@@ -27,7 +27,7 @@ def __getattr__(name: str):
 
         return getattr(api, name)
     if name == "Simulation":
-        from plaiting.simulation import Simulation
+        from plaiting.sim.simulation import Simulation
 
         return Simulation
     if name in ("InputError", "StabilityError"):

@@ -38,8 +38,8 @@ def overrides_from(set: Mapping[str, Any] | list[str] | None) -> list[str]:  # n
 def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None,  # noqa: A002
                sim_time_s: float | None = None):
     """Load, override, validate and compile a J-box scenario; returns the Model
-    (:func:`plaiting.run_loop.load_model`)."""
-    from plaiting.run_loop import load_model as _load_model
+    (:func:`plaiting.sim.run_loop.load_model`)."""
+    from plaiting.sim.run_loop import load_model as _load_model
 
     return _load_model(scenario, set, seed=seed, sim_time_s=sim_time_s)
 
@@ -47,14 +47,14 @@ def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None
 def run(scenario: str | os.PathLike, out: str | os.PathLike, set=None, *,  # noqa: A002
         seed: int | None = None, sim_time_s: float | None = None, force: bool = False,
         progress: bool = False):
-    """Run ``scenario`` to the run file ``out``; returns a :class:`plaiting.run_loop.RunResult`
+    """Run ``scenario`` to the run file ``out``; returns a :class:`plaiting.sim.run_loop.RunResult`
     (path, status, steps, sim_time_s, wall_s, stop_reason).
 
     ``set``: overrides, ``{"section.key": value}``; ``seed``, ``sim_time_s``: shorthands for
     ``run.seed`` and ``run.sim_time_s``; ``force``: overwrite ``out``; ``progress``: a bar.
-    (:func:`plaiting.run_loop.run_file`.)
+    (:func:`plaiting.sim.run_loop.run_file`.)
     """
-    from plaiting.run_loop import run_file
+    from plaiting.sim.run_loop import run_file
 
     return run_file(scenario, out, set, seed=seed, sim_time_s=sim_time_s, force=force,
                     progress=progress)
@@ -82,6 +82,7 @@ class Analysis(Mapping):
     bend_displacement: dict | None = None
     pillowing: dict | None = None
     tension: dict | None = None
+    level_hold: dict | None = None
     analysis_info: dict | None = None
     extra: dict = field(default_factory=dict)  # keys a newer analyser adds
 

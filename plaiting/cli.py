@@ -32,9 +32,9 @@ import json  # noqa: E402
 import re  # noqa: E402
 
 from dem.io.reader import RunFileError, open_run  # noqa: E402
-from plaiting.checkpoint import CheckpointError  # noqa: E402
 from plaiting.errors import InputError, StabilityError  # noqa: E402
 from plaiting.outputs import check_new_output, claim, remove_run_side_files  # noqa: E402
+from plaiting.sim.checkpoint import CheckpointError  # noqa: E402
 
 TILT_HELP = (
     "bed tilt is in degrees, positive when the outer-wall side of the outlet bed is higher"
@@ -110,16 +110,16 @@ def _err(line: str) -> None:
 
 def _load_model(args):
     """The run's Model from the command's scenario, --set, --seed and --sim-time (the one
-    loader, :func:`plaiting.run_loop.load_model`, which plaiting.run uses too)."""
-    from plaiting.run_loop import load_model
+    loader, :func:`plaiting.sim.run_loop.load_model`, which plaiting.run uses too)."""
+    from plaiting.sim.run_loop import load_model
 
     return load_model(args.scenario, list(args.set or []), seed=getattr(args, "seed", None),
                       sim_time_s=getattr(args, "sim_time", None))
 
 
 def cmd_run(args) -> int:
-    from plaiting.run_loop import DiskFull, execute
     from plaiting.runlog import log
+    from plaiting.sim.run_loop import DiskFull, execute
 
     model = _load_model(args)
     inputs = [args.scenario]
@@ -132,7 +132,7 @@ def cmd_run(args) -> int:
         if os.path.abspath(args.rerun) == os.path.abspath(args.output):
             raise InputError("--rerun is the run file", f"--rerun {args.rerun}",
                              "give the recording its own name (RUN.rrd)")
-    from plaiting.run_size import check_fits
+    from plaiting.sim.run_size import check_fits
 
     check_fits(model, args.output, f"-o {args.output}")  # before the first step
     with claim(args.output):
@@ -167,7 +167,7 @@ def cmd_run(args) -> int:
 
 def _interrupted(out: str, t_s: float | None) -> int:
     """One line for an interrupted run: can it be resumed? Returns 130."""
-    from plaiting import checkpoint
+    from plaiting.sim import checkpoint
 
     when = f" at t = {t_s:.2f} s" if t_s is not None else " during start-up"
     if os.path.exists(checkpoint.ckpt_path(out)):
@@ -179,8 +179,8 @@ def _interrupted(out: str, t_s: float | None) -> int:
 
 
 def cmd_resume(args) -> int:
-    from plaiting import checkpoint
-    from plaiting.run_loop import DiskFull, current_versions, resume
+    from plaiting.sim import checkpoint
+    from plaiting.sim.run_loop import DiskFull, current_versions, resume
 
     run = args.run[: -len(".partial")] if args.run.endswith(".partial") else args.run
     present = [p for p in (run, run + ".partial") if os.path.exists(p)]
@@ -366,8 +366,8 @@ def cmd_view(args) -> int:
 
 
 def cmd_state(args) -> int:
-    from plaiting import state
     from plaiting.provenance import versions
+    from plaiting.sim import state
 
     src = args.run
     if not os.path.exists(src) and not os.path.exists(src + ".partial") and \

@@ -42,10 +42,7 @@ PREFIXES = [
     ("plaiting.recording", 4), ("plaiting.validation", 4), ("plaiting.bench", 4),
     ("plaiting.export", 4), ("plaiting.model1d", 4), ("plaiting.towline", 4),
     ("plaiting.continuum", 4), ("plaiting.metrics", 4),
-    ("plaiting.emitter", 3), ("plaiting.puller", 3), ("plaiting.controller", 3),
-    ("plaiting.model", 3), ("plaiting.scene", 3), ("plaiting.checkpoint", 3),
-    ("plaiting.run_loop", 3), ("plaiting.level", 3), ("plaiting.state", 3),
-    ("plaiting.simulation", 3),
+    ("plaiting.sim", 3), ("plaiting.startup", 3),
     ("plaiting.analysis", 2),
     ("plaiting.errors", 1), ("plaiting.scenario", 1), ("plaiting.geometry", 1),
     ("plaiting.provenance", 1), ("plaiting.runlog", 1), ("plaiting.scenario_keys", 1),
@@ -53,7 +50,7 @@ PREFIXES = [
     ("dem", 0),
 ]
 
-DEFAULT_FLOOR = 3  # a module of plaiting not listed: one of the run's modules
+DEFAULT_FLOOR = 3  # a module of plaiting not listed: as the run's own
 
 
 def floor_of(module: str) -> int:

@@ -66,7 +66,7 @@ class JBoxDef(_Section):
                                   "width, for bulk density; default 2 w (the plant's c:w)")
     wall_thickness_m: float | None = Field(None, gt=0, le=0.5, description="wall thickness; "
                                            "default: thick enough that the fastest tow cannot "
-                                           "cross it in one step (see plaiting.model)")
+                                           "cross it in one step (see plaiting.sim.model)")
 
 
 # Length scales a scene without a [tow] section (a validation scene of walls alone) still
@@ -159,7 +159,7 @@ class PullerDef(_Section):
 
 
 class LevelControlDef(_Section):
-    """Pull-off under level control (plaiting.level): the nip runs at fill_ratio x U until the
+    """Pull-off under level control (plaiting.sim.level): the nip runs at fill_ratio x U until the
     outlet bed first reaches target_height_m, then V = U clip(1 + kp e + ki integral(e),
     min_ratio, max_ratio), e = (level - target) / w. Needs [puller] and [emitter]."""
 
@@ -203,7 +203,7 @@ class SolverSettings(_Section):
     substeps: Annotated[int, Field(ge=1, le=64)] | Literal["auto"] = Field(
         1, description="pymunk steps per outer step; \"auto\": the fewest that keep "
         "dt / substeps within half the scene's tunnelling and bending-spring limits "
-        "(plaiting.model)")
+        "(plaiting.sim.model)")
     iterations: int = Field(10, ge=1, le=1000, description="solver iterations per pymunk step")
     collision_slop_fraction: float = Field(0.02, ge=0, le=0.5, description="allowed overlap "
                                            "as a fraction of the tow thickness")

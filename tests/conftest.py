@@ -130,7 +130,7 @@ def write_fake_run(path: str, close: bool = True) -> str:
     """A small run file written by hand (FAKE_FRAMES frames of :func:`fake_chain`, a bend of
     two arcs, the run loop's series); ``close=False`` leaves it open, as a killed run."""
     from dem.io.runfile import RunFileWriter, WallPolyline
-    from plaiting.run_loop import SERIES_NAMES
+    from plaiting.sim.run_loop import SERIES_NAMES
 
     th = np.linspace(np.pi, 2 * np.pi, 16)
     walls = [

@@ -121,7 +121,7 @@ def test_import_plaiting_is_cheap():
 
 
 def test_run_is_the_api_function_after_the_run_loop_module_is_imported():
-    import plaiting.run_loop as loop
+    import plaiting.sim.run_loop as loop
     from plaiting import api
 
     assert plaiting.run is api.run and loop.execute

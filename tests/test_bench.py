@@ -28,7 +28,7 @@ def test_zones_share_of_segments_above_inlet_cuts(tmp_path):
     from dem.io.runfile import read_frame
     from plaiting.bench.zones import inlet_shares
     from plaiting.geometry import JBoxGeometry
-    from plaiting.run_loop import execute, load_model
+    from plaiting.sim.run_loop import execute, load_model
 
     out = str(tmp_path / "z.h5")
     execute(load_model(write_scenario(tmp_path, SMALL), sim_time_s=1.0), out)

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from plaiting.emitter import ArmPath
-from plaiting.model import compile_model
 from plaiting.scenario import load
-from plaiting.scene import build_scene
+from plaiting.sim.emitter import ArmPath
+from plaiting.sim.model import compile_model
+from plaiting.sim.scene import build_scene
 
 
 def test_sweep_kinematics():

@@ -15,9 +15,9 @@ import pytest
 
 from dem.guards import GuardLimits
 from plaiting.errors import InputError
-from plaiting.model import compile_model
-from plaiting.run_loop import execute
 from plaiting.scenario import load
+from plaiting.sim.model import compile_model
+from plaiting.sim.run_loop import execute
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT = os.path.join(ROOT, "scenarios", "scaled_box.toml")

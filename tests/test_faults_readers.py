@@ -230,7 +230,7 @@ def test_sigint_at_any_moment_is_one_line_and_130(small_scenario, tmp_path, dela
 
 
 def _ckpt_frames(ck) -> int:
-    from plaiting.checkpoint import read_header
+    from plaiting.sim.checkpoint import read_header
 
     try:
         return read_header(str(ck)[: -len(".ckpt")])[0]["progress"]["frames"]

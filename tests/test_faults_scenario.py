@@ -177,8 +177,8 @@ VALUE = st.recursive(LEAF, lambda kids: st.lists(kids, max_size=4), max_leaves=8
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(KEYS), VALUE), min_size=1, max_size=3))
 def test_fuzzed_values_validate_or_refuse_in_one_line(edits):
-    from plaiting.model import compile_model
     from plaiting.scenario import validate
+    from plaiting.sim.model import compile_model
 
     raw = {k: dict(v) for k, v in BASE.items()}
     for (section, key), value in edits:

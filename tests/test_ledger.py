@@ -357,8 +357,8 @@ def test_fingerprint_is_reproducible_and_follows_the_physics():
 def test_a_rewritten_start_state_is_another_run(tmp_path, scheduler):
     """A run forked from a packed state is the same run only from the same state's bytes:
     the scenario names the file, the entry records its SHA-256."""
-    from plaiting import state
-    from plaiting.run_loop import execute, load_model
+    from plaiting.sim import state
+    from plaiting.sim.run_loop import execute, load_model
 
     (tmp_path / "small.toml").write_text(SMALL)
     src = tmp_path / "src.toml"
@@ -404,15 +404,15 @@ def test_a_run_killed_mid_sweep_goes_on_from_its_checkpoint(tmp_path):
     path = out / f"{spec.name}.h5"
     # the run as the sweep would start it, in its own process, killed after 1 s of its 2
     code = textwrap.dedent(f"""
-        from plaiting.model import compile_model
-        from plaiting.run_loop import execute
+        from plaiting.sim.model import compile_model
+        from plaiting.sim.run_loop import execute
         from plaiting.scenario import load
         execute(compile_model(load({str(plan.base)!r}, {list(spec.overrides)!r}
                                    + ["run.checkpoint_interval_s=1.0"])), {str(path)!r})
     """)
     # the checkpoint interval is part of the scenario: plan it the same way
-    from plaiting.model import compile_model
     from plaiting.scenario import load
+    from plaiting.sim.model import compile_model
     from plaiting.sweep.plan import planned_digest
 
     ov = tuple(spec.overrides) + ("run.checkpoint_interval_s=1.0",)
@@ -432,7 +432,7 @@ def test_a_run_killed_mid_sweep_goes_on_from_its_checkpoint(tmp_path):
     row = run_one(str(plan.base), spec, str(out), ["bed_tilt"], "run", str(d / "led"))
     assert row["status"] == "complete" and row.get("resumed") is True
     ref = d / "ref.h5"
-    from plaiting.run_loop import execute
+    from plaiting.sim.run_loop import execute
 
     execute(compile_model(load(str(plan.base), list(spec.overrides))), str(ref))
     with h5py.File(path) as a, h5py.File(ref) as b:

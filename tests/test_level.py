@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from plaiting.controller import PILaw
-from plaiting.level import LevelController
+from plaiting.sim.controller import PILaw
+from plaiting.sim.level import LevelController
 
 U, W = 0.5, 0.15
 

@@ -54,7 +54,7 @@ def test_jbox_analyse_reports_it_for_a_level_controlled_run(tmp_path):
     from conftest import SMALL, SMALL_LEVEL, write_scenario
 
     from plaiting.metrics import analyse_run
-    from plaiting.run_loop import execute, load_model
+    from plaiting.sim.run_loop import execute, load_model
 
     out = str(tmp_path / "r.h5")
     execute(load_model(write_scenario(tmp_path, SMALL_LEVEL), sim_time_s=2.0), out)

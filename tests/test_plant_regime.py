@@ -63,9 +63,9 @@ def test_default_is_a_steady_level_held_bed(tmp_path):
 
 
 def test_the_shipped_state_fits_the_default_and_is_small():
-    from plaiting import state
     from plaiting.provenance import versions
-    from plaiting.run_loop import load_model
+    from plaiting.sim import state
+    from plaiting.sim.run_loop import load_model
 
     model = load_model(DEFAULT)  # refuses a state of another box or tow
     path = state.resolve(model.scenario.run.start_state)

@@ -9,7 +9,7 @@ import pytest
 
 from dem.chain import ChainDef
 from dem.world import SolverDef, World
-from plaiting.puller import Puller
+from plaiting.sim.puller import Puller
 
 ELL = 0.01
 

@@ -24,7 +24,7 @@ from plaiting.recording.replay import (
     rerun_executable,
     view,
 )
-from plaiting.run_loop import SERIES_NAMES
+from plaiting.sim.run_loop import SERIES_NAMES
 from tests.conftest import FAKE_FRAMES, FAKE_L, fake_chain, write_fake_run
 
 L = FAKE_L  # segment length, m
@@ -325,7 +325,7 @@ def test_record_with_computed_overlays(tmp_path):
 
 def test_jbox_run_records_while_running(tmp_path):
     cli = pytest.importorskip("plaiting.cli")
-    run = pytest.importorskip("plaiting.run_loop")
+    run = pytest.importorskip("plaiting.sim.run_loop")
     from plaiting.recording.online import make_recorder
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

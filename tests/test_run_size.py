@@ -9,8 +9,8 @@ import os
 import pytest
 
 from plaiting.cli import main
-from plaiting.run_loop import load_model
-from plaiting.run_size import estimate_bytes
+from plaiting.sim.run_loop import load_model
+from plaiting.sim.run_size import estimate_bytes
 
 
 def _one_line(err: str) -> str:

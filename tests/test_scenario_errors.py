@@ -111,8 +111,8 @@ def test_level_and_start_mode_errors(small_scenario, tmp_path, capsys, sets, exp
 def test_auto_substeps_meet_the_scene_limits(small_scenario):
     import math
 
-    from plaiting.model import AUTO_SUBSTEP_MARGIN, compile_model, stability_limits
     from plaiting.scenario import load
+    from plaiting.sim.model import AUTO_SUBSTEP_MARGIN, compile_model, stability_limits
 
     scn = load(small_scenario, ["solver.dt_s=0.005", "solver.substeps=\"auto\""])
     m = compile_model(scn)  # refused with substeps = 1 (test above); auto makes it stable

@@ -8,8 +8,8 @@ import os
 import pytest
 
 from plaiting.errors import InputError
-from plaiting.model import compile_model
 from plaiting.scenario import load, to_toml
+from plaiting.sim.model import compile_model
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = sorted(glob.glob(os.path.join(ROOT, "scenarios", "*.toml"))

@@ -13,7 +13,7 @@ from conftest import SMALL, write_scenario
 
 import plaiting
 from plaiting.errors import InputError
-from plaiting.run_loop import execute, load_model
+from plaiting.sim.run_loop import execute, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = SMALL.replace("sim_time_s = 2.0", "sim_time_s = 0.6")

@@ -1,4 +1,4 @@
-"""Packed states (plaiting.state): a run kept its checkpoints as states; a run started from
+"""Packed states (plaiting.sim.state): a run kept its checkpoints as states; a run started from
 one continues bit for bit with the same seed, forks with another, and a state made for
 another box or tow is refused with one line."""
 
@@ -15,9 +15,9 @@ import tomli_w
 from conftest import SMALL_LEVEL, write_scenario
 
 from dem.io.runfile import read_frame
-from plaiting import state
 from plaiting.errors import InputError
-from plaiting.run_loop import execute, load_model
+from plaiting.sim import state
+from plaiting.sim.run_loop import execute, load_model
 
 LEVEL = SMALL_LEVEL
 

@@ -95,7 +95,7 @@ def test_tilt_answer_of_a_run_file(tmp_path):
 
     from conftest import SMALL_LEVEL, write_scenario
 
-    from plaiting.run_loop import execute, load_model
+    from plaiting.sim.run_loop import execute, load_model
 
     scn = write_scenario(tmp_path, SMALL_LEVEL)
     out = str(tmp_path / "r.h5")

@@ -9,9 +9,9 @@ import pytest
 from dem.chain import Crimp
 from dem.hinges import CreaseCrimp
 from plaiting.errors import InputError
-from plaiting.model import compile_model, max_joint_stiffness
 from plaiting.scenario import load
-from plaiting.scene import build_scene
+from plaiting.sim.model import compile_model, max_joint_stiffness
+from plaiting.sim.scene import build_scene
 from tests.conftest import SMALL, write_scenario
 
 CREASE = SMALL.replace("bending_stiffness = 2e-4", "bending_stiffness = 2e-4\n"

@@ -9,10 +9,10 @@ import h5py
 import numpy as np
 import pytest
 
-from plaiting.controller import PILaw, TiltController
-from plaiting.emitter import ArmPath
-from plaiting.model import compile_model
 from plaiting.scenario import load
+from plaiting.sim.controller import PILaw, TiltController
+from plaiting.sim.emitter import ArmPath
+from plaiting.sim.model import compile_model
 
 
 def _path(arm: ArmPath, t_end: float, n: int = 200001):
@@ -91,7 +91,7 @@ def test_controller_samples_on_its_period_with_noise():
 
 
 def test_controller_actions_are_recorded_in_the_run_file(small_scenario, tmp_path):
-    from plaiting.run_loop import execute
+    from plaiting.sim.run_loop import execute
 
     scn = load(small_scenario, ["controller.sample_period_s=0.2", "run.sim_time_s=1.0"])
     out = tmp_path / "c.h5"

@@ -1,6 +1,6 @@
 """How long two forks of one packed state stay alike: their decorrelation time per quantity.
 
-Two runs start from the same state with different seeds (:mod:`plaiting.state`): at first
+Two runs start from the same state with different seeds (:mod:`plaiting.sim.state`): at first
 they are one trajectory; the seed's small difference (the feed's jitter) grows until the two
 are as different as two independent samples of the steady box. For a quantity x sampled on
 a common clock (the bed tilt per frame, the level per controller sample, the pull force per

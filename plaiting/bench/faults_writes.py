@@ -238,7 +238,7 @@ def stale_faults(work: Path, scn: Path) -> None:
 
 
 def _ckpt_frames(run: Path) -> int:
-    from plaiting.checkpoint import CheckpointError, read_header
+    from plaiting.sim.checkpoint import CheckpointError, read_header
 
     try:
         return read_header(str(run))[0]["progress"]["frames"]

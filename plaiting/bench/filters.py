@@ -61,9 +61,9 @@ def _replay(src: str, out: str) -> float:
 
 def measure(scenario: str, sim_time_s: float, repeats: int) -> list[dict]:
     from dem.io import runfile
-    from plaiting.model import compile_model
-    from plaiting.run_loop import execute
     from plaiting.scenario import load
+    from plaiting.sim.model import compile_model
+    from plaiting.sim.run_loop import execute
 
     model = compile_model(load(scenario, [f"run.sim_time_s={sim_time_s}",
                                           "run.checkpoint_interval_s=0"]))

@@ -19,10 +19,10 @@ import time
 from importlib import resources
 
 from dem.guards import GuardLimits
-from plaiting.model import compile_model, stability_limits
-from plaiting.run_loop import execute
 from plaiting.scenario import load
-from plaiting.scene import build_scene
+from plaiting.sim.model import compile_model, stability_limits
+from plaiting.sim.run_loop import execute
+from plaiting.sim.scene import build_scene
 
 BBTREE_MAX = 5000
 DEFAULT = str(resources.files(__package__) / "scene.toml")  # the default scenario, shipped

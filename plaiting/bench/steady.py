@@ -1,6 +1,6 @@
 """Benchmark: steady pull-off of a packed box, from a shipped state (``jbox bench --scene``).
 
-A scene name is a shipped packed state (:mod:`plaiting.state`); the bench runs the scenario
+A scene name is a shipped packed state (:mod:`plaiting.sim.state`); the bench runs the scenario
 stored in that state (the one that wrote it), started from it, for ``sim_time_s`` of
 simulated time into a temporary run file, with the given ``--set`` overrides (a solver rung,
 say). It times the whole loop and the engine's share of it (``World.step``: pymunk's
@@ -36,8 +36,8 @@ import time
 import numpy as np
 
 from dem.world import World
-from plaiting import state
 from plaiting.provenance import versions
+from plaiting.sim import state
 
 SCENE_ALIASES = {"plant_regime": "plant_regime_steady"}  # a scenario's name for its state
 DEPTH_GOALS = {"max_joint_stretch": 0.02, "overlap_p99_fraction": 0.05,
@@ -69,9 +69,9 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
     its own solver: a rung settles its inherited overlaps first)."""
     from plaiting.analysis.process import process_metrics
     from plaiting.geometry import AS_BUILT
-    from plaiting.model import compile_model
-    from plaiting.run_loop import execute
     from plaiting.scenario import apply_overrides, validate
+    from plaiting.sim.model import compile_model
+    from plaiting.sim.run_loop import execute
 
     if scene in SCENE_ALIASES:
         scene = SCENE_ALIASES[scene]

@@ -5,7 +5,7 @@ now would give the same is what this answers, cheaply. :func:`fingerprint` runs 
 scene (a small J-box, the tow threaded to the nip, level control and tilt feedback on, so the
 feed, the arm, the contacts, the joints, the puller and both controllers all act) for
 ``FP_STEPS`` steps through the same run loop every run goes through
-(:func:`plaiting.run_loop.execute`), then hashes what the run left: the last frame's poses and
+(:func:`plaiting.sim.run_loop.execute`), then hashes what the run left: the last frame's poses and
 velocities, every per-step series (pull force, pulled length, arm position, ...), the tow's
 laid and pulled times and the controllers' logs. About a second of one core.
 
@@ -110,9 +110,9 @@ def fingerprint(overrides: tuple[str, ...] = ()) -> str:
     ``overrides``: ``section.key=value`` strings on top of the scene (tests: a changed
     physics parameter must change the fingerprint). Deterministic for one build.
     """
-    from plaiting.model import compile_model
-    from plaiting.run_loop import execute
     from plaiting.scenario import load
+    from plaiting.sim.model import compile_model
+    from plaiting.sim.run_loop import execute
 
     with tempfile.TemporaryDirectory(prefix="jbox-fp-") as tmp:
         scn = Path(tmp) / "fingerprint.toml"

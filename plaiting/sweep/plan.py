@@ -22,7 +22,7 @@ the ledger is ``OUT/ledger``.
 Validation happens in two stages, both before any run starts: the sweep table itself
 (pydantic, unknown keys rejected with the nearest valid name), then every run's scenario
 (base + ``[sweep.set]`` + its parameter values + ``run.seed``) through
-:func:`plaiting.scenario.load` and :func:`plaiting.model.compile_model`, so a value out of
+:func:`plaiting.scenario.load` and :func:`plaiting.sim.model.compile_model`, so a value out of
 range or an unstable step is one :class:`~plaiting.errors.InputError` naming the sweep file,
 the parameter and its value. Each run's validated scenario, as its run file will store it,
 gives the run's ``scenario_sha256`` and, for a run started from a packed state, the state
@@ -282,7 +282,7 @@ def planned_digest(model) -> str:
 
 @functools.cache
 def _state_sha256(path: str, mtime_ns: int, size: int) -> str:
-    from plaiting.state import file_sha256
+    from plaiting.sim.state import file_sha256
 
     return file_sha256(path)
 
@@ -294,7 +294,7 @@ def start_state_digest(model) -> str:
     name = getattr(model.scenario.run, "start_state", None)
     if not name:
         return ""
-    from plaiting.state import resolve
+    from plaiting.sim.state import resolve
 
     p = resolve(name)
     st = os.stat(p)
@@ -309,8 +309,8 @@ def with_identity(spec: RunSpec, model) -> RunSpec:
 
 def validate_run(plan: SweepPlan, spec: RunSpec):
     """Load and compile one run's scenario; InputError names the sweep, the values, the fix."""
-    from plaiting.model import compile_model
     from plaiting.scenario import load
+    from plaiting.sim.model import compile_model
 
     label = ", ".join(f"{k} = {clip(v)}" for k, v in spec.params.items()) or "no parameters"
     try:

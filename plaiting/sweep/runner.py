@@ -5,7 +5,7 @@ the results ledger (:mod:`plaiting.sweep.ledger`) what it already holds, and run
 each in its own worker process (a ``LocalCluster(n_workers, threads_per_worker=1,
 processes=True)`` by default, or an existing scheduler given by address; workers must see
 ``out_dir``, the ledger and the base scenario at the same paths). A worker loads and compiles
-its scenario, calls :func:`plaiting.run_loop.execute` (signal handlers are only installed in a
+its scenario, calls :func:`plaiting.sim.run_loop.execute` (signal handlers are only installed in a
 main thread, so a worker thread is safe), analyses the file
 (:func:`plaiting.metrics.analyse_run`; the run file is only read) and writes the
 run's ledger entry (:mod:`plaiting.sweep.entry`).
@@ -111,9 +111,9 @@ def resumable(path: Path, spec: RunSpec) -> bool:
     frames it was made after), holding this run's planned scenario and seed: then the sweep
     goes on from the checkpoint instead of starting the run again."""
     from dem.io.reader import open_run
-    from plaiting import checkpoint
     from plaiting.provenance import versions
     from plaiting.scenario import stored_text
+    from plaiting.sim import checkpoint
     from plaiting.sweep.entry import scenario_digest
 
     ck = Path(checkpoint.ckpt_path(str(path)))
@@ -169,12 +169,12 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             row["task_s"] = time.perf_counter() - t0
             return row
         if mode == "run":
-            from plaiting.model import compile_model
-            from plaiting.run_loop import execute
             from plaiting.scenario import load
+            from plaiting.sim.model import compile_model
+            from plaiting.sim.run_loop import execute
 
             if resumable(path, spec):  # a stopped sweep loses no finished checkpoint
-                from plaiting.run_loop import resume
+                from plaiting.sim.run_loop import resume
 
                 log.info(f"{spec.name}: resuming from its checkpoint")
                 resume(str(path))

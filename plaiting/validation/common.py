@@ -16,8 +16,8 @@ from typing import Any
 
 from dem.world import SolverDef
 from plaiting.errors import InputError, nearest
-from plaiting.model import resolved_substeps
 from plaiting.scenario import ScenarioDef, load
+from plaiting.sim.model import resolved_substeps
 
 
 def scene_path(case: str) -> Path:

@@ -2,7 +2,7 @@
 
 Scene: gravity; a floor (part 0) and two side walls (1, 2, frictionless by default, so the lid's
 pressure reaches the floor); the scenario's ``[tow]`` (the J-box's own chain, crimp and
-plastic set, see :mod:`plaiting.model`) fed from a nozzle sweeping the slot at U / V = 10 (the
+plastic set, see :mod:`plaiting.sim.model`) fed from a nozzle sweeping the slot at U / V = 10 (the
 plaiting arm's ratio) until ``tow_length_m`` is laid, then settled. A kinematic lid (part 3)
 comes down under servo control: each step it moves at ``lid_speed`` x clip(3 (p* - p) / p*)
 where p is its contact pressure (low-passed over 20 ms), until p is within 5 % of the target
@@ -44,9 +44,9 @@ from dem.feeder import ChainFeeder
 from dem.hinges import step_plastic
 from dem.world import World
 from plaiting.errors import InputError
-from plaiting.model import tow_crimp, tow_plastic
 from plaiting.scenario import ScenarioDef
-from plaiting.scene import PLASTIC_AFTER_S
+from plaiting.sim.model import tow_crimp, tow_plastic
+from plaiting.sim.scene import PLASTIC_AFTER_S
 from plaiting.validation.common import params, result
 from plaiting.validation.janssen import _wall_force, column_solver
 

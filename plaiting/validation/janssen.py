@@ -37,8 +37,8 @@ from dem.chain import ChainDef, joint_gaps, shape_friction_pair
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.world import SolverDef, World
 from plaiting.errors import InputError
-from plaiting.model import resolved_substeps
 from plaiting.scenario import ScenarioDef
+from plaiting.sim.model import resolved_substeps
 from plaiting.validation.common import params, result
 
 CASE = "janssen"

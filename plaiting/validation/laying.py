@@ -38,8 +38,8 @@ from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.feeder import ChainFeeder
 from dem.world import SolverDef, World
 from plaiting.errors import InputError
-from plaiting.model import resolved_substeps
 from plaiting.scenario import ScenarioDef
+from plaiting.sim.model import resolved_substeps
 from plaiting.validation.common import params, result
 from plaiting.validation.heavy_fold import fold_shape, free_fold_heights
 

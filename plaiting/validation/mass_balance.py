@@ -17,9 +17,9 @@ import h5py
 
 from plaiting.analysis.run_metrics import mass_balance
 from plaiting.geometry import JBoxGeometry
-from plaiting.model import compile_model
-from plaiting.run_loop import execute
 from plaiting.scenario import ScenarioDef
+from plaiting.sim.model import compile_model
+from plaiting.sim.run_loop import execute
 from plaiting.validation.common import result
 
 CASE = "mass_balance"

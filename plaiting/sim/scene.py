@@ -15,12 +15,12 @@ import numpy as np
 from dem.feeder import ChainFeeder
 from dem.hinges import PlasticHinges, step_plastic
 from dem.world import World
-from plaiting.controller import TiltController, make_controller
 from plaiting.geometry import WALL_PARTS
-from plaiting.level import LevelController, make_level_controller
-from plaiting.model import Model
-from plaiting.puller import Puller
 from plaiting.scenario import NO_TOW_THICKNESS_M
+from plaiting.sim.controller import TiltController, make_controller
+from plaiting.sim.level import LevelController, make_level_controller
+from plaiting.sim.model import Model
+from plaiting.sim.puller import Puller
 
 
 @dataclass

@@ -18,10 +18,10 @@ from dem.chain import ChainDef, Crimp, shape_friction_pair
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.hinges import CreaseCrimp, PlasticHinges
 from dem.world import SolverDef
-from plaiting.emitter import ArmPath
 from plaiting.errors import InputError
 from plaiting.geometry import JBoxGeometry
 from plaiting.scenario import NO_TOW_SEGMENT_LENGTH_M, NO_TOW_THICKNESS_M, ScenarioDef
+from plaiting.sim.emitter import ArmPath
 
 G = STANDARD_GRAVITY_M_PER_S2
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import json
 import os
 import pickle
@@ -37,7 +38,7 @@ from dem.guards import GuardState
 from dem.io.atomic import write_bytes_atomic
 from dem.io.digests import frames_digest
 from dem.io.diskspace import ensure_free
-from plaiting.scene import Scene
+from plaiting.sim.scene import Scene
 
 VERSION = 2
 MAGIC = b"JBOXCKPT 2\n"
@@ -96,6 +97,25 @@ def progress(f, ck: Checkpoint) -> dict:
     return {"step": int(ck.step), "frames": n, "frames_sha256": frames_digest(f, n)}
 
 
+# modules that moved since checkpoints and packed states were first written: their pickles
+# name the old homes (a state shipped with the package is one)
+MOVED = {f"plaiting.{m}": f"plaiting.sim.{m}" for m in (
+    "emitter", "puller", "controller", "level", "model", "scene", "checkpoint", "state",
+    "run_loop", "simulation", "run_size")}
+MOVED["dem.io.space"] = "dem.io.diskspace"
+
+
+class _Unpickler(pickle.Unpickler):
+    def find_class(self, module, name):
+        return super().find_class(MOVED.get(module, module), name)
+
+
+def loads(blob: bytes):
+    """Unpickle a checkpoint's bytes (only ever bytes whose hash matched their header: a
+    pickle runs code), reading classes from where they live now (:data:`MOVED`)."""
+    return _Unpickler(io.BytesIO(blob)).load()
+
+
 def save(run_path: str, ck: Checkpoint, attrs, run_file=None) -> Checkpoint:
     """Write ``ck`` atomically beside the run file whose root attributes are ``attrs``;
     returns the restored copy the run must continue from. ``run_file``: the open run file,
@@ -110,7 +130,7 @@ def save(run_path: str, ck: Checkpoint, attrs, run_file=None) -> Checkpoint:
     data = MAGIC + head.encode() + b"\n" + blob
     ensure_free(os.path.dirname(os.path.abspath(run_path)), len(data), "a checkpoint")
     write_bytes_atomic(ckpt_path(run_path), data)
-    return pickle.loads(blob)
+    return loads(blob)
 
 
 def read_header(run_path: str) -> tuple[dict, bytes]:
@@ -186,7 +206,7 @@ def load(run_path: str) -> Checkpoint:
     """Unpickle the checkpoint (call :func:`check_identity` first: pickle runs code)."""
     _, blob = read_header(run_path)
     try:
-        ck = pickle.loads(blob)
+        ck = loads(blob)
     except Exception as exc:  # a hash-valid pickle that fails: another build's classes
         raise CheckpointError(ckpt_path(run_path), f"cannot be loaded "
                               f"({exc.__class__.__name__})") from None

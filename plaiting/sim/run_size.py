@@ -26,7 +26,7 @@ import os
 
 from dem.io.diskspace import free_bytes
 from plaiting.errors import InputError
-from plaiting.model import Model
+from plaiting.sim.model import Model
 
 ROW_BYTES = 24  # seg_id int32, position 2 x f32, angle f32, velocity 2 x f32
 FRAME_BYTES = 8 * 8  # time, step, start, count, four health statistics

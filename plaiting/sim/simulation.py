@@ -3,7 +3,7 @@
 
 A :class:`Simulation` is the run loop of ``jbox run`` held open: it is built from a
 scenario (a path, a dict of tables, or TOML text), starts from empty or from the scenario's
-``run.start_state``, and advances by the same stages (:func:`plaiting.run_loop.advance`),
+``run.start_state``, and advances by the same stages (:func:`plaiting.sim.run_loop.advance`),
 writing frames, checkpoints and series on the same triggers into a temporary run file. So
 :meth:`save` gives the run file ``jbox run`` writes for the same steps (datasets identical
 bit for bit; only the wall time and the command line differ).
@@ -37,9 +37,9 @@ import numpy as np
 
 from dem.guards import GuardLimits, GuardState
 from dem.triggers import EveryInterval, EverySteps
-from plaiting import run_loop, state
 from plaiting.errors import InputError
 from plaiting.provenance import versions
+from plaiting.sim import run_loop, state
 
 
 def _scenario_path(scenario, tmp: str) -> str:
@@ -212,7 +212,7 @@ class Simulation:
         run_loop.close_run(lp, self._step, status, reason)
         self._closed = True
         shutil.move(self._out, path)
-        from plaiting import checkpoint
+        from plaiting.sim import checkpoint
 
         checkpoint.remove(self._out)
         return path

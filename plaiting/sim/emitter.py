@@ -15,7 +15,7 @@ Process variants (report section 5), each off by default and free when off:
   the outer half at 2 L / ((1 - d) t_p) (L = x_hi - x_lo); the mean speed is unchanged.
 - high-frequency modulation: ``A sin(2 pi f t)`` added to x, clipped to [x_lo, x_hi].
 - arm speed following the tow: the period is set from a tip-speed / feed-speed ratio r,
-  t_p = 2 L / (r U) (see plaiting.model).
+  t_p = 2 L / (r U) (see plaiting.sim.model).
 
 The tow leaves the feed point straight down at the feed speed U; see :mod:`dem.feeder`.
 """

@@ -15,7 +15,7 @@ packed tow (an empty outlet reads as the bottom of the duct). The controller has
   steady state: the box neither fills nor empties.
 
 Every sample is kept (time, level, nip speed) for the run file's ``/level_control`` group.
-The law (:class:`plaiting.controller.PILaw`, shared with tilt feedback) is a pure object
+The law (:class:`plaiting.sim.controller.PILaw`, shared with tilt feedback) is a pure object
 over numbers, tested on a synthetic box.
 """
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from plaiting.controller import PILaw
+from plaiting.sim.controller import PILaw
 
 
 @dataclass

@@ -33,13 +33,13 @@ from dem.io.diskspace import DiskFullError, ensure_free, is_disk_full
 from dem.io.lock import writer_lock
 from dem.io.runfile import RunFileWriter, WallPolyline
 from dem.triggers import AfterPeriod, EveryInterval, EverySteps
-from plaiting import checkpoint, state
 from plaiting.geometry import WALL_PARTS
-from plaiting.model import Model
 from plaiting.provenance import versions
 from plaiting.runlog import RunMonitor
 from plaiting.scenario import stored_text, to_toml
-from plaiting.scene import Scene, build_scene, plastic_step
+from plaiting.sim import checkpoint, state
+from plaiting.sim.model import Model
+from plaiting.sim.scene import Scene, build_scene, plastic_step
 
 PULLER_CHECK_S = 0.1  # how often the puller looks at the outlet column before it starts
 
@@ -143,7 +143,7 @@ def open_run(model: Model, out_path: str, scene: Scene | None = None):
     scn = model.scenario
     start_step, run_attrs = 0, {}
     if scene is None and scn.run.start_state:
-        # a packed start: the state's scene with this model's definitions (plaiting.state)
+        # a packed start: the state's scene with this model's definitions (plaiting.sim.state)
         path = state.resolve(scn.run.start_state)
         scene, start_step, head = state.load_scene(path, model, versions())
         model = scene.model  # its run length counted from the state's time
@@ -176,7 +176,7 @@ def open_run(model: Model, out_path: str, scene: Scene | None = None):
         },
         with_contacts=scn.outputs.contacts,
         series_names=SERIES_NAMES,
-        # resumed equals unbroken only at the same interval (see plaiting.checkpoint)
+        # resumed equals unbroken only at the same interval (see plaiting.sim.checkpoint)
         run_attrs={"checkpoint_interval_s": float(scn.run.checkpoint_interval_s),
                    **run_attrs},
     )
@@ -587,8 +587,8 @@ def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None
     the same things (a scenario without [tow] or [emitter], a validation case's section a run
     would ignore, a start state of another box or tow) with the same one-line InputError."""
     from plaiting.errors import InputError
-    from plaiting.model import compile_model
     from plaiting.scenario import load, overrides_from
+    from plaiting.sim.model import compile_model
 
     ov = overrides_from(set)
     if seed is not None:
@@ -612,7 +612,7 @@ def load_model(scenario: str | os.PathLike, set=None, *, seed: int | None = None
 def run_file(scenario: str | os.PathLike, out: str | os.PathLike, set=None, *,  # noqa: A002
              seed: int | None = None, sim_time_s: float | None = None, force: bool = False,
              progress: bool = False) -> RunResult:
-    """Run ``scenario`` to the run file ``out``; returns a :class:`plaiting.run_loop.RunResult`
+    """Run ``scenario`` to the run file ``out``; returns a :class:`plaiting.sim.run_loop.RunResult`
     (path, status, steps, sim_time_s, wall_s, stop_reason).
 
     ``set``: overrides, ``{"section.key": value}``; ``seed``, ``sim_time_s``: shorthands for
@@ -625,7 +625,7 @@ def run_file(scenario: str | os.PathLike, out: str | os.PathLike, set=None, *,  
     out = os.fspath(out)
     # what --force never overrides: an input, a directory, a device, FIFO or socket
     check_new_output(out, [scenario], force=True, flag="out", run_file=True)
-    from plaiting.run_size import check_fits
+    from plaiting.sim.run_size import check_fits
 
     check_fits(model, out, f"out {out}")
     if os.path.exists(out) and not force:

@@ -8,7 +8,7 @@ controllers' integrals and next readings, the random streams), written once and 
 from as often as wanted (``[run] start_state``).
 
 Exactness. A run goes on from the restored copy of its own checkpoints (see
-:mod:`plaiting.checkpoint`), and a state holds the very bytes it was restored from, so a
+:mod:`plaiting.sim.checkpoint`), and a state holds the very bytes it was restored from, so a
 run started from a state with the same scenario and seed continues bit for bit as the run
 that wrote it did. With another seed it forks: the new seed reseeds the feed's jitter stream
 (the only random input after the start: 2 % of U of lateral flutter at the nozzle) and the
@@ -39,7 +39,6 @@ import hashlib
 import json
 import lzma
 import os
-import pickle
 import tomllib
 from dataclasses import replace
 from importlib import resources
@@ -48,9 +47,9 @@ from pathlib import Path
 import numpy as np
 
 from dem.io.atomic import write_bytes_atomic
-from plaiting import checkpoint
 from plaiting.errors import InputError
 from plaiting.scenario import state_is_path, to_toml
+from plaiting.sim import checkpoint
 
 MAGIC = b"JBOXSTATE 1\n"
 SUFFIX = ".jbxstate"
@@ -97,7 +96,7 @@ def write(out_path: str, ckpt_blob: bytes, scenario_toml: str, *, made_by: str =
     """Write a state file from a checkpoint's verified pickle bytes and the scenario text
     of the run that wrote it (atomically: a temporary name, then rename). Returns the
     header."""
-    ck = pickle.loads(ckpt_blob)  # our own checkpoint: already checked by its reader
+    ck = checkpoint.loads(ckpt_blob)  # our own checkpoint: already checked by its reader
     scene = ck.scene
     model = scene.model
     tables = _scenario_tables(scenario_toml)
@@ -246,7 +245,7 @@ def load_scene(path: str, model, current_versions: dict):
     head, payload = read_header(path)
     check_compatible(head, model, path, current_versions)
     try:
-        ck = pickle.loads(lzma.decompress(payload))
+        ck = checkpoint.loads(lzma.decompress(payload))
     except Exception as exc:  # a hash-valid payload that fails: another build's classes
         raise InputError(f"the start state cannot be loaded ({exc.__class__.__name__})",
                          f"run.start_state = {path!r}", "make the state again with this "
@@ -272,8 +271,8 @@ def load_scene(path: str, model, current_versions: dict):
 
 def _apply(scene, model, k0: int, same_seed: bool):
     """Give the state's scene the new model's definitions, keeping its state."""
-    from plaiting.controller import make_controller
-    from plaiting.level import make_level_controller
+    from plaiting.sim.controller import make_controller
+    from plaiting.sim.level import make_level_controller
 
     t0 = k0 * model.solver.dt_s
     seed = model.scenario.run.seed
