@@ -250,6 +250,28 @@ class World:
         return np.array([self._spring[i].rest_angle if i in self._spring else np.nan
                          for i in np.asarray(joint_ids).tolist()], dtype=float)
 
+    def set_radii(self, seg_ids: np.ndarray, radius_m: np.ndarray) -> None:
+        """Set the capsule radii of ``seg_ids`` (between steps; a compressible web, see
+        dem.web). Mass is unchanged; a dynamic segment keeps the chain's moment (the engine
+        would recompute it from the new radius). Segments no longer there are skipped."""
+        shapes, bodies = self._shapes, self._bodies
+        moment = self.chain.segment_moment_kg_m2
+        dynamic = pymunk.Body.DYNAMIC
+        for i, r in zip(np.asarray(seg_ids).tolist(), np.asarray(radius_m).tolist(),
+                        strict=True):
+            sh = shapes.get(i)
+            if sh is None:
+                continue
+            sh.unsafe_set_radius(r)
+            body = bodies[i]
+            if body.body_type == dynamic:
+                body.moment = moment
+
+    def radii(self, seg_ids: np.ndarray) -> np.ndarray:
+        """Current capsule radii (k,) of ``seg_ids`` (NaN where none)."""
+        return np.array([self._shapes[i].radius if i in self._shapes else np.nan
+                         for i in np.asarray(seg_ids).tolist()], dtype=float)
+
     def remove_segment(self, seg_id: int) -> None:
         """Remove a segment and the joints to its neighbours."""
         for j in (seg_id, seg_id + 1):
@@ -265,6 +287,10 @@ class World:
 
     def segment_ids(self) -> list[int]:
         return sorted(self._bodies)
+
+    def id_bound(self) -> int:
+        """One past the largest segment id in the world (0 when empty)."""
+        return max(self._bodies, default=-1) + 1
 
     def segment_pose(self, seg_id: int) -> tuple[tuple[float, float], float]:
         """((x, y) m, angle rad) of one segment."""

@@ -134,6 +134,7 @@ class Frame:
     position_m: np.ndarray  # (n, 2) float32, segment centres
     angle_rad: np.ndarray  # (n,) float32, segment axis angle
     velocity_m_per_s: np.ndarray  # (n, 2) float32
+    thickness_m: np.ndarray  # (n,) segment thickness (constant for a rigid web)
 
 
 @dataclass(frozen=True)
@@ -141,7 +142,8 @@ class RunData:
     """A whole run file in memory as numpy arrays (see :mod:`dem.io.runfile` for the layout).
 
     Frames are ragged: frame ``f``'s rows of ``seg_id``, ``position_m``, ``angle_rad`` and
-    ``velocity_m_per_s`` are ``start[f] : start[f] + count[f]``; :meth:`frame` slices them.
+    ``velocity_m_per_s`` (and ``thickness_m``) are ``start[f] : start[f] + count[f]``;
+    :meth:`frame` slices them.
     ``tow``: per segment (S,) arrays (laid_time_s, arc_length_m, pulled_time_s,
     rest_angle_rad); ``series``: per step (T,) arrays; ``walls``: {part: (K, 2) polyline};
     ``geometry``, ``tow_attrs``: scalars; ``scenario``: the stored scenario as a dict.
@@ -166,6 +168,7 @@ class RunData:
     tow: dict[str, np.ndarray]
     series: dict[str, np.ndarray]
     frame_stats: dict[str, np.ndarray]
+    thickness_m: np.ndarray  # (M,) per row: recorded (compressible web) or /tow thickness
 
     @property
     def n_frames(self) -> int:
@@ -177,7 +180,7 @@ class RunData:
         s, n = int(self.start[i]), int(self.count[i])
         return Frame(i, float(self.time_s[i]), int(self.step[i]), self.seg_id[s : s + n],
                      self.position_m[s : s + n], self.angle_rad[s : s + n],
-                     self.velocity_m_per_s[s : s + n])
+                     self.velocity_m_per_s[s : s + n], self.thickness_m[s : s + n])
 
     def frames(self) -> Iterator[Frame]:
         for i in range(self.n_frames):
@@ -221,6 +224,10 @@ def load_run(path: str | os.PathLike) -> RunData:
             tow={k: ds[:] for k, ds in f["tow"].items()} if "tow" in f else {},
             series={k: ds[:] for k, ds in f["series"].items()} if "series" in f else {},
             frame_stats={k: fr[k][:] for k in FRAME_STATS if k in fr},
+            # older files and rigid webs: every segment the tow's one thickness
+            thickness_m=fr["thickness_m"][:] if "thickness_m" in fr else np.full(
+                fr["seg_id"].shape[0], float(f["tow"].attrs.get("thickness_m", np.nan)),
+                dtype=np.float32),
         )
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from dem.chain import ChainDef, Crimp, shape_friction_pair
 from dem.hinges import CreaseCrimp, PlasticHinges
+from dem.web import WebLaw
 from dem.world import SolverDef
 from plaiting.emitter import ArmPath
 from plaiting.errors import InputError
@@ -71,6 +72,7 @@ class Model:
     n_steps: int
     feed_steps: int
     plastic: PlasticDef | None = None
+    web: WebLaw | None = None  # the compressible web (tow.web = "compressible")
 
 
 def _max_speed(scn: ScenarioDef) -> float:
@@ -99,7 +101,8 @@ def stability_limits(scn: ScenarioDef) -> dict[str, float]:
         return out
     chain = _chain(scn)
     v = _max_speed(scn)
-    out["tunnel_h_s"] = t.thickness_m / v if v > 0 else math.inf
+    thin = t.web_min_thickness_m if t.web == "compressible" else t.thickness_m
+    out["tunnel_h_s"] = thin / v if v > 0 else math.inf  # the thinnest the tow gets
     k = max_joint_stiffness(scn)
     out["spring_h_s"] = math.sqrt(chain.segment_moment_kg_m2 / (2 * k)) if k > 0 else math.inf
     return out
@@ -143,6 +146,17 @@ def tow_plastic(t) -> PlasticDef | None:
         t.bend_yield_torque_N_m if t.bend_yield_torque_N_m is not None else inf,
         t.plastic_relaxation_s,
     )
+
+
+def tow_web(t, depth_m: float, dt_s: float) -> WebLaw | None:
+    """The compressible web of ``[tow]`` (docs/tow.md), or None for rigid capsules.
+    ``depth_m``: the web width c the chain stands for; the update interval is rounded to
+    whole steps of ``dt_s``."""
+    if t.web != "compressible":
+        return None
+    steps = max(1, round(t.web_update_interval_s / dt_s))
+    return WebLaw(t.thickness_m, t.web_min_thickness_m, t.web_p0_Pa, t.web_set_kept,
+                  depth_m, t.web_smoothing_s, steps * dt_s)
 
 
 def max_joint_stiffness(scn: ScenarioDef) -> float:
@@ -295,4 +309,6 @@ def compile_model(scn: ScenarioDef) -> Model:
         n_steps=n_steps,
         feed_steps=int(round(feed_time / s.dt_s)),
         plastic=tow_plastic(scn.tow) if scn.tow is not None else None,
+        web=tow_web(scn.tow, geometry.depth_m if geometry is not None else 1.0, s.dt_s)
+        if scn.tow is not None else None,
     )

@@ -33,13 +33,14 @@ from dem.io.lock import writer_lock
 from dem.io.runfile import RunFileWriter, WallPolyline
 from dem.io.space import DiskFullError, ensure_free, is_disk_full
 from dem.triggers import AfterPeriod, EveryInterval, EverySteps
+from dem.web import contact_overlap_fractions
 from plaiting import checkpoint, state
 from plaiting.geometry import WALL_PARTS
 from plaiting.model import Model
 from plaiting.provenance import versions
 from plaiting.runlog import RunMonitor
 from plaiting.scenario import to_toml
-from plaiting.scene import Scene, build_scene, plastic_step
+from plaiting.scene import Scene, build_scene, plastic_step, web_step
 
 PULLER_CHECK_S = 0.1  # how often the puller looks at the outlet column before it starts
 
@@ -84,8 +85,9 @@ def current_versions() -> dict:
     return versions()
 
 
-def _frame_stats(scene: Scene, snap: dict) -> tuple[dict, dict, int]:
-    """Solver health of one frame and the contacts; returns (stats, contacts, escaped)."""
+def _frame_stats(scene: Scene, snap: dict) -> tuple[dict, dict, tuple, tuple]:
+    """Solver health of one frame and the contacts; returns (stats, contacts, (escaped,
+    overflowed), (max, p99) overlap over the thickness of each contact's pair now)."""
     m = scene.model
     w = scene.world
     ell = m.chain.segment_length_m
@@ -103,7 +105,12 @@ def _frame_stats(scene: Scene, snap: dict) -> tuple[dict, dict, int]:
         "overlap_max_m": float(depth.max()) if depth.size else 0.0,
         "n_contacts": float(depth.size),
     }
-    return stats, con, (escaped, overflow)
+    thick = 2 * m.chain.radius_m
+    fractions = (stats["overlap_max_m"] / thick, stats["overlap_p99_m"] / thick)
+    if scene.web is not None and depth.size:  # judged against each pair's thickness now
+        frac = contact_overlap_fractions(depth, con["a"], con["b"], scene.web.thickness_of)
+        fractions = (float(frac.max()), float(np.quantile(frac, 0.99)))
+    return stats, con, (escaped, overflow), fractions
 
 
 def execute(
@@ -173,14 +180,27 @@ def open_run(model: Model, out_path: str, scene: Scene | None = None):
             "crimp_stiffness_N_m_per_rad": (scn.tow.crimp_stiffness_N_m_per_rad
                                             if scn.tow.crimp_stiffness_N_m_per_rad is not None
                                             else chain.joint_stiffness_N_m_per_rad),
+            **_web_attrs(model),
         },
         with_contacts=scn.outputs.contacts,
+        with_thickness=model.web is not None,
         series_names=SERIES_NAMES,
         # resumed equals unbroken only at the same interval (see plaiting.checkpoint)
         run_attrs={"checkpoint_interval_s": float(scn.run.checkpoint_interval_s),
                    **run_attrs},
     )
     return writer, scene, start_step, model
+
+
+def _web_attrs(model: Model) -> dict:
+    """/tow attrs of a compressible web (none for rigid capsules, whose files are as
+    before): its law's parameters; thickness_m is then the loose thickness."""
+    w = model.web
+    if w is None:
+        return {}
+    return {"web": "compressible", "web_min_thickness_m": w.min_thickness_m,
+            "web_p0_Pa": w.p0_Pa, "web_set_kept": w.set_kept,
+            "web_smoothing_s": w.smoothing_s, "web_update_interval_s": w.interval_s}
 
 
 def resume(out_path: str, *, progress: bool = False, status_every_s: float = 30.0
@@ -264,11 +284,13 @@ def _pull(lp: _LoopState, t: float) -> None:
 
 def _step(lp: _LoopState, step: int) -> int:
     """Step: the world advances one outer step (its substeps), then the plastic hinges
-    yield; returns the new step index."""
+    yield and the compressible web takes its load; returns the new step index."""
     lp.scene.world.step()
     step += 1
     if lp.scene.hinges is not None:
         plastic_step(lp.scene, step * lp.dt, lp.dt)
+    if lp.scene.web is not None:
+        web_step(lp.scene, step)
     return step
 
 
@@ -525,9 +547,8 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
                  step: int, recorder, check: bool = True) -> None:
     m = scene.model
     snap = scene.world.snapshot()
-    stats, con, escaped = _frame_stats(scene, snap)
+    stats, con, escaped, overlap = _frame_stats(scene, snap)
     ell = m.chain.segment_length_m
-    thick = 2 * m.chain.radius_m
     t = step * m.solver.dt_s
     contacts = None
     if m.scenario.outputs.contacts:
@@ -537,7 +558,9 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
         len(snap["seg_id"]), len(series["time_s"]), len(tow["laid_time_s"]),
         len(contacts["a"]) if contacts else 0), "the next frame")
     writer.write_frame(t, step, snap["seg_id"], snap["position_m"], snap["angle_rad"],
-                       snap["velocity_m_per_s"], stats, contacts)
+                       snap["velocity_m_per_s"], stats, contacts,
+                       thickness_m=scene.web.thickness_of(snap["seg_id"])
+                       if scene.web is not None else None)
     writer.write_tow(**tow)
     writer.append_series(series)
     writer.f.attrs["guards"] = json.dumps(guards.summary())
@@ -548,8 +571,8 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
         v.clear()
     if not check:
         return
-    guards.check_frame(step, stats["joint_gap_max_m"] / ell, stats["overlap_max_m"] / thick,
-                       stats["overlap_p99_m"] / thick, escaped[0], overflow=escaped[1])
+    guards.check_frame(step, stats["joint_gap_max_m"] / ell, overlap[0], overlap[1],
+                       escaped[0], overflow=escaped[1])
 
 
 def _trim_nip(scene: Scene, time_s: float, level_due: bool, tilt_due: bool) -> None:

@@ -112,6 +112,27 @@ class TowDef(_Section):
     plastic_relaxation_s: float = Field(0.0, ge=0, le=100.0, description="plastic: relaxation "
                                         "time of the creep rate law; 0 = return map (the "
                                         "torque is put back on the yield value at once)")
+    # the compressible web (docs/tow.md): thickness_m is then the loose web's
+    web: Literal["rigid", "compressible"] = Field("rigid", description="rigid: capsules of "
+                                                  "tow.thickness_m; compressible: each "
+                                                  "segment thins under its contacts' load "
+                                                  "(van Wyk law) from tow.thickness_m (loose) "
+                                                  "to web_min_thickness_m and keeps a set")
+    web_min_thickness_m: float | None = Field(None, gt=0, le=0.05, description="compressible: "
+                                              "the thinnest the web gets (fibres packed "
+                                              "solid); required with web = compressible")
+    web_p0_Pa: float | None = Field(None, gt=0, le=1e7, description="compressible: p_0 of "
+                                    "t = t_0 (1 + p / p_0)^(-1/3), the pressure that thins "
+                                    "the loose web by 2^(1/3); required with web = "
+                                    "compressible")
+    web_set_kept: float = Field(0.8, ge=0, le=1.0, description="compressible: share of the "
+                                "compression strain kept when the load comes off (1: none "
+                                "recovered, 0: elastic)")
+    web_smoothing_s: float = Field(0.02, ge=0, le=10.0, description="compressible: time "
+                                   "constant of the low pass on each segment's contact load")
+    web_update_interval_s: float = Field(0.005, gt=0, le=1.0, description="compressible: "
+                                         "simulated time between thickness updates (rounded "
+                                         "to whole solver steps)")
 
 
 class EmitterDef(_Section):
@@ -381,6 +402,20 @@ class ScenarioDef(_Section):
             if t.model == "plastic" and all(v is None for v in plastic_keys):
                 raise ValueError("tow.model|'plastic' needs a yield torque|set "
                                  "tow.crimp_yield_torque_N_m or tow.bend_yield_torque_N_m")
+            if t.web == "compressible":
+                for key in ("web_min_thickness_m", "web_p0_Pa"):
+                    if getattr(t, key) is None:
+                        raise ValueError(f"tow.{key}|'compressible' web needs it|set "
+                                         f"tow.{key} (docs/tow.md says how it is measured)")
+                if t.web_min_thickness_m > t.thickness_m:
+                    raise ValueError(
+                        f"tow.web_min_thickness_m|{t.web_min_thickness_m} exceeds the loose "
+                        f"tow.thickness_m {t.thickness_m}|use a floor at most the loose "
+                        "thickness")
+                if t.web_update_interval_s < self.solver.dt_s:
+                    raise ValueError(
+                        f"tow.web_update_interval_s|{t.web_update_interval_s} is under one "
+                        f"solver step ({self.solver.dt_s} s)|use at least solver.dt_s")
             if t.thickness_m > t.segment_length_m:
                 raise ValueError(
                     f"tow.thickness_m|{t.thickness_m} exceeds tow.segment_length_m "

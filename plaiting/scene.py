@@ -14,6 +14,7 @@ import numpy as np
 
 from dem.feeder import ChainFeeder
 from dem.hinges import PlasticHinges, step_plastic
+from dem.web import WebState
 from dem.world import World
 from plaiting.controller import TiltController, make_controller
 from plaiting.geometry import WALL_PARTS
@@ -69,6 +70,7 @@ class Scene:
     controller: TiltController | None = None
     level: LevelController | None = None
     hinges: PlasticHinges | None = None  # the plastic set (tow.model = "plastic")
+    web: WebState | None = None  # the compressible web (tow.web = "compressible")
 
 
 def build_scene(model: Model) -> Scene:
@@ -131,7 +133,9 @@ def build_scene(model: Model) -> Scene:
     hinges = None
     if model.plastic is not None and model.chain is not None:
         hinges = model.plastic.state(model.crimp, model.chain)
-    return Scene(model, world, feeder, puller, record, faces, controller, level, hinges)
+    web = WebState(model.web, model.chain.segment_length_m) if model.web is not None and \
+        model.chain is not None else None
+    return Scene(model, world, feeder, puller, record, faces, controller, level, hinges, web)
 
 
 PLASTIC_AFTER_S = 0.1  # a joint takes part in the plastic set this long after its release
@@ -145,3 +149,18 @@ def plastic_step(scene: Scene, time_s: float, dt_s: float) -> None:
     last = bisect.bisect_right(laid, time_s - PLASTIC_AFTER_S) - 1
     if last >= 1:
         step_plastic(scene.world, scene.hinges, dt_s, last)
+
+
+def web_step(scene: Scene, step: int) -> bool:
+    """After outer step ``step``: on every ``interval_s`` of the web's law, read the last
+    step's contacts, update each segment's thickness (dem.web) and give the engine the
+    ones that moved. Returns whether it updated."""
+    web = scene.web
+    k = max(1, round(web.law.interval_s / scene.model.solver.dt_s))
+    if step % k:
+        return False
+    world = scene.world
+    moved, thick = web.update(world.id_bound(), world.contacts())
+    if len(moved):
+        world.set_radii(moved, 0.5 * thick)
+    return True

@@ -35,7 +35,7 @@ import h5py
 import numpy as np
 
 from dem.io.digests import attrs_digest, meta_digest
-from dem.io.runfile import FRAME_STATS, ROW_DATASETS, SCHEMA_VERSION
+from dem.io.runfile import FRAME_STATS, OPTIONAL_ROW_DATASETS, ROW_DATASETS, SCHEMA_VERSION
 
 READABLE_SCHEMAS = (1, 2, 3)
 assert SCHEMA_VERSION in READABLE_SCHEMAS
@@ -158,11 +158,13 @@ def check(f: h5py.File, path: str, *, verify: bool = True) -> None:
         if not isinstance(f.get(group), h5py.Group):
             raise RunFileError(path, f"group /{group} is missing")
     frames = {k: _need(f, path, f"frames/{k}") for k in FRAME_INDEX + ROW_DATASETS}
+    frames.update({k: _need(f, path, f"frames/{k}") for k in OPTIONAL_ROW_DATASETS
+                   if k in f["frames"]})  # a compressible web's thickness
     stats = {k: _need(f, path, f"frames/{k}") for k in FRAME_STATS}
     n_frames = frames["time_s"].shape[0]
     n_rows = frames["seg_id"].shape[0]
     for k, ds in {**frames, **stats}.items():
-        want = n_rows if k in ROW_DATASETS else n_frames
+        want = n_rows if k in ROW_DATASETS + OPTIONAL_ROW_DATASETS else n_frames
         if ds.shape[:1] != (want,):
             raise RunFileError(path, f"/frames/{k} has {ds.shape[0] if ds.shape else 0} rows, "
                                f"not {want}")

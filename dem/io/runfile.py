@@ -30,6 +30,9 @@ Layout, ``schema_version`` 3 (all SI; readable with plain h5py and nothing else)
     /frames/angle_rad       (M,) float32: segment axis angle; the segment spans local x in
                             [-l/2, +l/2], its -l/2 end joined to segment id-1
     /frames/velocity_m_per_s (M, 2) float32
+    /frames/thickness_m     (M,) float32 (optional: a compressible web) the segment's
+                            thickness at the frame; without it every segment is
+                            /tow attrs thickness_m thick (:func:`frame_thickness`)
     /frames/<stat>          (F,) float64 per-frame solver health: joint_gap_max_m,
                             overlap_p99_m, overlap_max_m, n_contacts
     /contacts/ (optional)   per-frame contacts, ragged like frames: start, count (F,); a, b
@@ -75,6 +78,7 @@ SCHEMA_VERSION = 3  # 3: every attribute checksummed, the promised datasets name
 # (the README gives the sizes and write times measured)
 FILTERS = {"fletcher32": True}
 ROW_DATASETS = ("seg_id", "position_m", "angle_rad", "velocity_m_per_s")  # per segment row
+OPTIONAL_ROW_DATASETS = ("thickness_m",)  # per segment row, where the run has them
 FRAME_STATS = ("joint_gap_max_m", "overlap_p99_m", "overlap_max_m", "n_contacts")
 
 
@@ -142,9 +146,11 @@ class RunFileWriter:
         series_names: tuple[str, ...],
         with_contacts: bool = False,
         run_attrs: dict | None = None,
+        with_thickness: bool = False,
     ) -> None:
         """``run_attrs``: more root attributes fixed for the run (e.g. its checkpoint
-        interval), covered by ``meta_sha256`` like the others."""
+        interval), covered by ``meta_sha256`` like the others. ``with_thickness``: the frames
+        get /frames/thickness_m (a compressible web)."""
         self.path = path
         self.tmp_path = path + ".partial"
         # default (earliest) format: no "open for write" flag, so a killed file stays readable
@@ -186,6 +192,8 @@ class RunFileWriter:
         _extendable(fr, "position_m", (2,), np.float32, 16384)
         _extendable(fr, "angle_rad", (), np.float32, 16384)
         _extendable(fr, "velocity_m_per_s", (2,), np.float32, 16384)
+        if with_thickness:
+            _extendable(fr, "thickness_m", (), np.float32, 16384)
         for name in FRAME_STATS:
             _extendable(fr, name, (), np.float64, 256)
         self.contacts = None
@@ -220,10 +228,11 @@ class RunFileWriter:
         """Most file space the next frame (``n_rows`` segment rows, ``n_contacts``), the
         ``n_series`` buffered steps and a tow of ``n_tow`` segments, then closing, can take."""
         fr, b = self.frames, 0
-        for name in ROW_DATASETS:
+        rows = ROW_DATASETS + tuple(k for k in OPTIONAL_ROW_DATASETS if k in fr)
+        for name in rows:
             b += _touched_bytes(fr[name], n_rows)
         for name, ds in fr.items():
-            if name not in ROW_DATASETS:
+            if name not in rows:
                 b += _touched_bytes(ds, 1)
         for ds in self.series.values():
             b += _touched_bytes(ds, n_series)
@@ -242,7 +251,8 @@ class RunFileWriter:
         flush's after a failed write); a shrink needs no new file space."""
         n_frames, n_rows = counts["frames"], counts["rows"]
         for name, ds in self.frames.items():
-            ds.resize(n_rows if name in ROW_DATASETS else n_frames, axis=0)
+            ds.resize(n_rows if name in ROW_DATASETS + OPTIONAL_ROW_DATASETS else n_frames,
+                      axis=0)
         for ds in self.series.values():
             ds.resize(counts["series"], axis=0)
         if self.contacts is not None:
@@ -305,8 +315,10 @@ class RunFileWriter:
         velocity_m_per_s: np.ndarray,
         stats: dict,
         contacts: dict | None = None,
+        thickness_m: np.ndarray | None = None,
     ) -> None:
-        """Append one frame: ids (n,), positions (n, 2), angles (n,), velocities (n, 2)."""
+        """Append one frame: ids (n,), positions (n, 2), angles (n,), velocities (n, 2),
+        and thicknesses (n,) where the file has /frames/thickness_m."""
         fr = self.frames
         n = len(seg_id)
         _append(fr["time_s"], np.array([time_s]))
@@ -317,6 +329,8 @@ class RunFileWriter:
         _append(fr["position_m"], np.asarray(position_m, dtype=np.float32).reshape(n, 2))
         _append(fr["angle_rad"], np.asarray(angle_rad, dtype=np.float32))
         _append(fr["velocity_m_per_s"], np.asarray(velocity_m_per_s, np.float32).reshape(n, 2))
+        if "thickness_m" in fr:
+            _append(fr["thickness_m"], np.asarray(thickness_m, dtype=np.float32).reshape(n))
         for name in FRAME_STATS:
             _append(fr[name], np.array([float(stats.get(name, np.nan))]))
         self._n_rows += n
@@ -384,7 +398,19 @@ def read_frame(f: h5py.File, index: int) -> dict:
         "position_m": fr["position_m"][s : s + n].astype(np.float64),
         "angle_rad": fr["angle_rad"][s : s + n].astype(np.float64),
         "velocity_m_per_s": fr["velocity_m_per_s"][s : s + n].astype(np.float64),
+        "thickness_m": frame_thickness(f, index),
     }
+
+
+def frame_thickness(f: h5py.File, index: int) -> np.ndarray:
+    """Thickness (n,) of each segment of frame ``index`` (m): /frames/thickness_m where the
+    run recorded it (a compressible web), else the constant /tow attrs thickness_m."""
+    fr = f["frames"]
+    s = int(fr["start"][index])
+    n = int(fr["count"][index])
+    if "thickness_m" in fr:
+        return fr["thickness_m"][s : s + n].astype(np.float64)
+    return np.full(n, float(f["tow"].attrs.get("thickness_m", np.nan)))
 
 
 def read_contacts(f: h5py.File, index: int) -> dict | None:

@@ -13,7 +13,10 @@ Pressure p (Pa) is the 2D lid force per unit slot width (N/m) divided by the box
 pile has settled, so p is the pressure all through the pile (no self-weight gradient: a thin
 pad test); ``floor_over_lid`` checks that the floor carries the lid's force. Packing
 fraction phi = (links x l x thickness) / (w x lid height): the chain's area over the space
-under the lid; bulk density = phi lambda / (t c).
+under the lid; bulk density = phi lambda / (t c). With a compressible web (``tow.web``, see
+:mod:`dem.web`) the thickness is the loose one t_0, so phi stays the bulk density over
+lambda / (t_0 c) and the ratios below are density ratios; each step also reports the mean
+thickness and the capsules' own packing fraction (``capsule_phi``, at the thickness now).
 
 Measured and fitted:
 - loading branch against van Wyk's law for fibre masses, p = K (phi^3 - phi_0^3) (K = k E,
@@ -41,9 +44,10 @@ import numpy as np
 from dem.chain import ChainDef, shape_friction_pair
 from dem.feeder import ChainFeeder
 from dem.hinges import step_plastic
+from dem.web import WebState, contact_overlap_fractions
 from dem.world import World
 from plaiting.errors import InputError
-from plaiting.model import tow_crimp, tow_plastic
+from plaiting.model import tow_crimp, tow_plastic, tow_web
 from plaiting.scenario import ScenarioDef
 from plaiting.scene import PLASTIC_AFTER_S
 from plaiting.validation.common import params, result
@@ -167,6 +171,9 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     sd = column_solver(scn, thick, ell, n_links)
     world = World(sd)
     world.set_chain(chain)
+    law = tow_web(t, c, sd.dt_s)  # the compressible web, or None: rigid capsules
+    web = WebState(law, ell) if law is not None else None
+    web_every = max(1, round(law.interval_s / sd.dt_s)) if law is not None else 0
     rw = 0.005
     top = p["feed_height_m"] + 0.1
     world.add_wall_polyline(np.array([[-0.5 * w - rw, -rw], [0.5 * w + rw, -rw]]), rw, f_wall,
@@ -183,15 +190,27 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
                          crimp, rng, lateral_jitter_m_per_s=p["feed_jitter_m_per_s"],
                          on_release=lambda k, tt: laid.append(tt))
     dt = sd.dt_s
-    clock = [0.0]
+    clock = [0.0, 0]  # time (s), steps
 
     def advance():
         world.step()
         clock[0] += dt
+        clock[1] += 1
         if hinges is not None:  # as the J-box run: only tow that left the nozzle a while ago
             last = bisect.bisect_right(laid, clock[0] - PLASTIC_AFTER_S) - 1
             if last >= 1:
                 step_plastic(world, hinges, dt, last)
+        if web is not None and clock[1] % web_every == 0:  # as plaiting.scene.web_step
+            moved, th = web.update(world.id_bound(), world.contacts())
+            if len(moved):
+                world.set_radii(moved, 0.5 * th)
+
+    def thickness_now(ids):
+        return web.thickness_of(ids) if web is not None else np.full(len(ids), thick)
+
+    def overlaps(con):
+        """Each contact's overlap over its pair's thickness now (C,)."""
+        return contact_overlap_fractions(con["depth_m"], con["a"], con["b"], thickness_now)
 
     t0 = time.perf_counter()
     step = 0
@@ -251,12 +270,16 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
             floor_mean = float(np.mean(floor_acc[len(floor_acc) // 2:])) / c if floor_acc \
                 else math.nan
             end = world.contacts()
-            depth = end["depth_m"] / thick
-            ys = world.snapshot()["position_m"][:, 1]
+            depth = overlaps(end)
+            snap_now = world.snapshot()
+            ys = snap_now["position_m"][:, 1]
+            t_now = thickness_now(snap_now["seg_id"])
             steps.append({
                 "branch": branch, "target_Pa": target, "lid_Pa": p_lid_mean,
                 "pressure_Pa": p_lid_mean, "height_m": height,
                 "phi": area / (w * height), "reached": bool(held),
+                "mean_thickness_m": float(np.mean(t_now)),
+                "capsule_phi": float(np.sum(t_now)) * ell / (w * height),
                 "floor_over_lid": floor_mean / p_lid_mean,
                 "step_time_s": k * dt,
                 "overlap_p99_fraction": float(np.percentile(depth, 99)) if len(depth) else 0.0,
@@ -266,7 +289,7 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     wall = time.perf_counter() - t0
     snap = world.snapshot()
     con = world.contacts()
-    depth = con["depth_m"] / thick
+    depth = overlaps(con)
     return {"p": p, "n": n, "steps": steps, "wall_s": wall, "weight_Pa": weight_Pa,
             "overlap_p99_fraction": float(np.percentile(depth, 99)) if len(depth) else 0.0,
             "max_overlap_fraction": float(np.max(depth)) if len(depth) else 0.0,
