@@ -76,7 +76,8 @@ def test_floor_carries_the_lid_and_bottom_density_is_the_plants(plastic_case):
 @pytest.mark.physics
 def test_plastic_tow_keeps_its_set_and_elastic_does_not(plastic_case):
     kept = plastic_case["details"]["set_after_unloading"]
-    elastic = run_case("compaction", ['tow.model="elastic"'])  # same tow, no set
+    # same tow, no set: elastic hinges and a web that springs back
+    elastic = run_case("compaction", ['tow.model="elastic"', "tow.web_set_kept=0.0"])
     assert kept >= 0.5, kept
     assert elastic["details"]["set_after_unloading"] <= 0.2, elastic["details"]
 

@@ -28,8 +28,9 @@ BBTREE_MAX = 5000
 DEFAULT = str(resources.files(__package__) / "scene.toml")  # the default scenario, shipped
 
 
-def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash"):
-    """A model and a scene holding ``n`` segments in rows (serpentine within each row)."""
+def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash", extra=()):
+    """A model and a scene holding ``n`` segments in rows (serpentine within each row);
+    ``extra``: more overrides of the bench scene (e.g. a compressible web)."""
     width, a = 0.5, 0.2
     scn0 = load(DEFAULT)
     ell, t = scn0.tow.segment_length_m, scn0.tow.thickness_m
@@ -42,7 +43,7 @@ def _packed_scene(n: int, steps: int, broad_phase: str = "spatial_hash"):
         f"jbox.inlet_height_m={height:.3f}", "jbox.outlet_height_m=0.5",
         "emitter.drop_height_m=0.0", f"run.sim_time_s={steps * dt!r}",
         "puller.start_outlet_height_m=0.3",
-        f"solver.broad_phase=\"{broad_phase}\"",
+        f"solver.broad_phase=\"{broad_phase}\"", *extra,
     ]
     scn = load(DEFAULT, overrides)
     # a tall bench box has a longer fall than the default's: keep dt under its tunnelling

@@ -172,7 +172,7 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     world = World(sd)
     world.set_chain(chain)
     law = tow_web(t, c, sd.dt_s)  # the compressible web, or None: rigid capsules
-    web = WebState(law, ell) if law is not None else None
+    web = None  # loose until the pressure test starts (below)
     web_every = max(1, round(law.interval_s / sd.dt_s)) if law is not None else 0
     rw = 0.005
     top = p["feed_height_m"] + 0.1
@@ -236,6 +236,10 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     # a pressure test of the settled pile: without gravity the lid's pressure is the
     # pressure all through it (no self-weight gradient, as in a thin-pad test)
     world.set_gravity((0.0, 0.0))
+    # the web starts loose with the test: the fill's own weight (n m g / (w c), about 80 Pa
+    # on the floor, above the loose top's 30 Pa) must not set it, as a loose top never
+    # carried more than the top pressure
+    web = WebState(law, ell) if law is not None else None
     steps = []
     p_f = 0.0
     alpha = min(1.0, dt / 0.02)
@@ -338,7 +342,7 @@ def run(scn: ScenarioDef, where: str = "compaction") -> dict:
     err = abs(ratio / TARGET_RATIO - 1.0) if np.isfinite(ratio) else math.inf
     details = dict(s)
     details.update({
-        "links": r["n"], "tow_model": scn.tow.model,
+        "links": r["n"], "tow_model": scn.tow.model, "web": scn.tow.web,
         "crimp_stiffness_N_m_per_rad": scn.tow.crimp_stiffness_N_m_per_rad,
         "pile_weight_Pa": r["weight_Pa"], "depth_m": r["p"]["depth_m"],
         "width_m": r["p"]["width_m"], "steps": r["steps"],
