@@ -7,7 +7,6 @@ import math
 import h5py
 import numpy as np
 import pytest
-
 from conftest import SMALL, write_fake_run
 
 from dem.chain import ChainDef
