@@ -18,7 +18,8 @@ L, C = 0.01, 0.3  # segment length, web width (m)
 LAW = WebLaw(loose_thickness_m=0.005, min_thickness_m=0.001, p0_Pa=300.0, set_kept=0.8,
              depth_m=C, smoothing_s=0.0, interval_s=0.004)
 WEB_SET = ['tow.web="compressible"', "tow.web_min_thickness_m=0.0015", "tow.web_p0_Pa=20.0",
-           "tow.web_set_kept=0.8", "run.sim_time_s=1.5"]
+           "tow.web_set_kept=0.8", "run.sim_time_s=1.5",
+           "solver.substeps=2"]  # the thinnest web's tunnelling limit
 
 
 def _stack_contacts(p_Pa: float, n: int) -> dict:
@@ -102,7 +103,7 @@ def test_thinning_keeps_mass_and_moment():
     # a push of F for one step gives dv = F dt / m, a torque F r at the end dw = F r dt / I
     f, dt = 1e-3, 1e-3
     for i in (0, 1):
-        w.apply_force(i, (0.0, f), w.segment_local_to_world(i, (0.5 * L, 0.0)))
+        w.apply_force(i, (0.0, f), tuple(w.segment_local_to_world(i, (0.5 * L, 0.0))))
     w.step()
     s = w.snapshot()
     m, moment = chain.segment_mass_kg, chain.segment_moment_kg_m2
@@ -129,7 +130,7 @@ def web_run(tmp_path_factory):
     scn = d / "small.toml"
     scn.write_text(SMALL)
     out = d / "web.h5"
-    plaiting.run(str(scn), out=str(out), set=dict(s.split("=", 1) for s in WEB_SET))
+    plaiting.run(str(scn), out=str(out), set=WEB_SET)
     return scn, out
 
 
@@ -156,7 +157,7 @@ def test_runs_with_the_web_are_deterministic(web_run, tmp_path):
 
     scn, out = web_run
     again = tmp_path / "again.h5"
-    plaiting.run(str(scn), out=str(again), set=dict(s.split("=", 1) for s in WEB_SET))
+    plaiting.run(str(scn), out=str(again), set=WEB_SET)
     a, b = plaiting.load_run(out), plaiting.load_run(again)
     assert np.array_equal(a.thickness_m, b.thickness_m)
     assert np.array_equal(a.position_m, b.position_m)

@@ -34,9 +34,11 @@ WEB = ('tow.web="compressible"', "tow.web_min_thickness_m=0.0015", "tow.web_p0_P
 
 def measure(n: int, sim_time_s: float, web: bool) -> dict:
     """CPU seconds per simulated second of each part for a pile of ``n`` segments."""
-    probe, _ = _packed_scene(n, 1)
+    # both runs take the step the web's thinnest tow needs (its tunnelling limit)
+    probe, _ = _packed_scene(n, 1, extra=WEB)
+    same = (f"solver.dt_s={probe.solver.dt_s!r}",)
     steps = max(1, round(sim_time_s / probe.solver.dt_s))
-    model, scene = _packed_scene(n, steps, extra=WEB if web else ())
+    model, scene = _packed_scene(n, steps, extra=same + (WEB if web else ()))
     w, state = scene.world, scene.web
     dt = model.solver.dt_s
     every = max(1, round(state.law.interval_s / dt)) if state is not None else 0
