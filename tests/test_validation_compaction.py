@@ -19,6 +19,17 @@ BALANCE_TOL = 0.02  # |floor force / lid force - 1| at every held step (gravity 
 TINY = ["compaction.tow_length_m=0.4", "compaction.loads_Pa=[10.0, 100.0, 1000.0]",
         "compaction.unloads_Pa=[100.0, 10.0]", "compaction.hold_time_s=0.05",
         "compaction.settle_time_s=0.05", "solver.substeps=4"]
+RIGID = ['tow.web="rigid"', "tow.thickness_m=0.002"]  # the chain before the web
+
+
+def test_web_thins_under_the_lid():
+    d = run_case("compaction", TINY)["details"]
+    assert d["web"] == "compressible"
+    t = [s["mean_thickness_m"] for s in d["steps"]]
+    # thinner at each higher load, never thicker again on unloading by more than the 20 %
+    # of the strain the web gives back; within the loose web and the floor
+    assert t[0] > t[1] > t[2] and 0.001 <= min(t) and max(t) <= 0.005
+    assert t[3] - t[2] <= 0.2 * (0.005 - t[2]) + 1e-12 and t[4] >= t[3] - 1e-12
 
 
 def test_vanwyk_fit_recovers_its_law():
@@ -45,7 +56,9 @@ def test_phi_at_and_bottom_pressure():
 
 def test_compaction_structure():
     assert "compaction" in CASES
-    r = run_case("compaction", TINY)
+    # rigid capsules: on holds this short the servo's figures are its own (a compressible
+    # web still creeps under the lowest load within 0.05 s, see test_web_thins_under_the_lid)
+    r = run_case("compaction", TINY + RIGID)
     d = r["details"]
     for key in ("compaction_ratio", "vanwyk_exponent", "set_after_unloading", "vanwyk_K_Pa",
                 "vanwyk_residual", "bottom_pressure_Pa", "steps"):
