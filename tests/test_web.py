@@ -173,3 +173,25 @@ def test_rigid_run_files_read_with_the_constant_thickness(tmp_path):
         assert "thickness_m" not in f["frames"]
         assert np.all(frame_thickness(f, 0) == t0)
     assert np.all(data.thickness_m == np.float32(t0)) and data.frame(0).thickness_m.size
+
+
+def test_web_state_survives_a_checkpoint(web_run):
+    # a checkpoint is the pickled scene: the web's state and the engine's radii come back
+    # whole, and the engine has what the web last gave it
+    import pickle
+
+    import plaiting
+
+    scn, _ = web_run
+    sim = plaiting.Simulation(str(scn), set=WEB_SET)
+    sim.run(1.0)
+    scene = sim.scene
+    back = pickle.loads(pickle.dumps(scene))
+    ids = np.array(scene.world.segment_ids())
+    for name in ("thickness_m", "pressure_Pa", "set_m", "pushed_m"):
+        assert np.array_equal(getattr(back.web, name), getattr(scene.web, name)), name
+    radii = scene.world.radii(ids)
+    assert np.array_equal(back.world.radii(ids), radii)
+    assert np.array_equal(radii, 0.5 * scene.web.thickness_of(ids))
+    assert radii.min() < 0.5 * 0.004  # some took load
+    sim.close()
