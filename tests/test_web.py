@@ -195,3 +195,24 @@ def test_web_state_survives_a_checkpoint(web_run):
     assert np.array_equal(radii, 0.5 * scene.web.thickness_of(ids))
     assert radii.min() < 0.5 * 0.004  # some took load
     sim.close()
+
+
+@pytest.mark.parametrize("sets, field", [
+    (['tow.web="compressible"', "tow.web_min_thickness_m=0.001"], "tow.web_p0_Pa"),
+    (['tow.web="compressible"', "tow.web_p0_Pa=100.0"], "tow.web_min_thickness_m"),
+    (['tow.web="compressible"', "tow.web_p0_Pa=100.0", "tow.web_min_thickness_m=0.005"],
+     "tow.web_min_thickness_m"),
+    (['tow.web="compressible"', "tow.web_p0_Pa=100.0", "tow.web_min_thickness_m=0.001",
+      "tow.web_update_interval_s=0.0001"], "tow.web_update_interval_s"),
+    (["tow.web_set_kept=1.5"], "tow.web_set_kept"),
+])
+def test_bad_web_keys_are_one_line_errors(tmp_path, sets, field):
+    from plaiting.errors import InputError
+    from plaiting.scenario import load
+
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL)
+    with pytest.raises(InputError) as exc:
+        load(str(p), sets)
+    line = exc.value.line()
+    assert field in line and "\n" not in line, line
