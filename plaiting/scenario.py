@@ -405,7 +405,7 @@ class ScenarioDef(_Section):
             if t.web == "compressible":
                 for key in ("web_min_thickness_m", "web_p0_Pa"):
                     if getattr(t, key) is None:
-                        raise ValueError(f"tow.{key}|'compressible' web needs it|set "
+                        raise ValueError(f"tow.{key}|tow.web = 'compressible' needs it|set "
                                          f"tow.{key} (docs/tow.md says how it is measured)")
                 if t.web_min_thickness_m > t.thickness_m:
                     raise ValueError(

@@ -136,10 +136,15 @@ class Simulation:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The tow now: ``seg_id`` (n,), ``position_m`` (n, 2), ``angle_rad`` (n,),
-        ``velocity_m_per_s`` (n, 2), in tow order."""
-        snap = self._lp.scene.world.snapshot()
-        return {k: snap[k] for k in ("seg_id", "position_m", "angle_rad",
-                                     "velocity_m_per_s")}
+        ``velocity_m_per_s`` (n, 2), ``thickness_m`` (n,: the compressible web's now, else
+        the tow's one thickness), in tow order."""
+        scene = self._lp.scene
+        snap = scene.world.snapshot()
+        out = {k: snap[k] for k in ("seg_id", "position_m", "angle_rad", "velocity_m_per_s")}
+        ids = snap["seg_id"]
+        out["thickness_m"] = (scene.web.thickness_of(ids) if scene.web is not None else
+                              np.full(len(ids), 2.0 * scene.model.chain.radius_m))
+        return out
 
     def contacts(self) -> dict[str, np.ndarray]:
         """The contacts now (pairs ``a``, ``b``: segment ids, negative = wall part; point,

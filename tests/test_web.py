@@ -194,6 +194,7 @@ def test_web_state_survives_a_checkpoint(web_run):
     assert np.array_equal(back.world.radii(ids), radii)
     assert np.array_equal(radii, 0.5 * scene.web.thickness_of(ids))
     assert radii.min() < 0.5 * 0.004  # some took load
+    assert np.array_equal(sim.arrays()["thickness_m"], 2 * radii)
     sim.close()
 
 
