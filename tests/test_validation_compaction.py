@@ -106,8 +106,9 @@ def test_plastic_tow_keeps_its_set_and_elastic_does_not(plastic_case):
 
 @pytest.mark.physics
 def test_compaction_ratio_is_the_plants(plastic_case):
-    # the compressible web (p0 calibrated on seed 1): x4.99 at seed 1, x3.70 at seed 2 (a
-    # miss: its loose top is denser); rigid capsules gave x2.0-2.7 over seeds 1-3
+    # the compressible web (p0 calibrated on seed 1): x4.99 at seed 1; misses at seed 2
+    # (x3.70: its loose top is denser) and at 16 substeps (x3.85); rigid capsules gave
+    # x2.0-2.7 over seeds 1-3
     assert plastic_case["rel_error"] <= RATIO_TOL, plastic_case["details"]["compaction_ratio"]
 
 
