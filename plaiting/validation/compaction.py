@@ -13,7 +13,10 @@ Pressure p (Pa) is the 2D lid force per unit slot width (N/m) divided by the box
 pile has settled, so p is the pressure all through the pile (no self-weight gradient: a thin
 pad test); ``floor_over_lid`` checks that the floor carries the lid's force. Packing
 fraction phi = (links x l x thickness) / (w x lid height): the chain's area over the space
-under the lid; bulk density = phi lambda / (t c).
+under the lid; bulk density = phi lambda / (t c). With a compressible web (``tow.web``, see
+:mod:`dem.web`) the thickness is the loose one t_0, so phi stays the bulk density over
+lambda / (t_0 c) and the ratios below are density ratios; each step also reports the mean
+thickness and the capsules' own packing fraction (``capsule_phi``, at the thickness now).
 
 Measured and fitted:
 - loading branch against van Wyk's law for fibre masses, p = K (phi^3 - phi_0^3) (K = k E,
@@ -42,10 +45,11 @@ from dem.chain import ChainDef, shape_friction_pair
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.feeder import ChainFeeder
 from dem.hinges import step_plastic
+from dem.web import WebState, contact_overlap_fractions
 from dem.world import World
 from plaiting.errors import InputError
 from plaiting.scenario import ScenarioDef
-from plaiting.sim.model import tow_crimp, tow_plastic
+from plaiting.sim.model import tow_crimp, tow_plastic, tow_web
 from plaiting.sim.scene import PLASTIC_AFTER_S
 from plaiting.validation.common import params, result
 from plaiting.validation.janssen import _wall_force, column_solver
@@ -168,6 +172,9 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     sd = column_solver(scn, thick, ell, n_links)
     world = World(sd)
     world.set_chain(chain)
+    law = tow_web(t, c, sd.dt_s)  # the compressible web, or None: rigid capsules
+    web = None  # loose until the pressure test starts (below)
+    web_every = max(1, round(law.interval_s / sd.dt_s)) if law is not None else 0
     rw = 0.005
     top = p["feed_height_m"] + 0.1
     world.add_wall_polyline(np.array([[-0.5 * w - rw, -rw], [0.5 * w + rw, -rw]]), rw, f_wall,
@@ -184,15 +191,27 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
                          crimp, rng, lateral_jitter_m_per_s=p["feed_jitter_m_per_s"],
                          on_release=lambda k, tt: laid.append(tt))
     dt = sd.dt_s
-    clock = [0.0]
+    clock = [0.0, 0]  # time (s), steps
 
     def advance():
         world.step()
         clock[0] += dt
+        clock[1] += 1
         if hinges is not None:  # as the J-box run: only tow that left the nozzle a while ago
             last = bisect.bisect_right(laid, clock[0] - PLASTIC_AFTER_S) - 1
             if last >= 1:
                 step_plastic(world, hinges, dt, last)
+        if web is not None and clock[1] % web_every == 0:  # as plaiting.sim.scene.web_step
+            moved, th = web.update(world.id_bound(), world.contacts())
+            if len(moved):
+                world.set_radii(moved, 0.5 * th)
+
+    def thickness_now(ids):
+        return web.thickness_of(ids) if web is not None else np.full(len(ids), thick)
+
+    def overlaps(con):
+        """Each contact's overlap over its pair's thickness now (C,)."""
+        return contact_overlap_fractions(con["depth_m"], con["a"], con["b"], thickness_now)
 
     t0 = time.perf_counter()
     step = 0
@@ -218,6 +237,10 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     # a pressure test of the settled pile: without gravity the lid's pressure is the
     # pressure all through it (no self-weight gradient, as in a thin-pad test)
     world.set_gravity((0.0, 0.0))
+    # the web starts loose with the test: the fill's own weight (n m g / (w c), about 80 Pa
+    # on the floor, above the loose top's 30 Pa) must not set it, as a loose top never
+    # carried more than the top pressure
+    web = WebState(law, ell) if law is not None else None
     steps = []
     p_f = 0.0
     alpha = min(1.0, dt / 0.02)
@@ -252,12 +275,16 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
             floor_mean = float(np.mean(floor_acc[len(floor_acc) // 2:])) / c if floor_acc \
                 else math.nan
             end = world.contacts()
-            depth = end["depth_m"] / thick
-            ys = world.snapshot()["position_m"][:, 1]
+            depth = overlaps(end)
+            snap_now = world.snapshot()
+            ys = snap_now["position_m"][:, 1]
+            t_now = thickness_now(snap_now["seg_id"])
             steps.append({
                 "branch": branch, "target_Pa": target, "lid_Pa": p_lid_mean,
                 "pressure_Pa": p_lid_mean, "height_m": height,
                 "phi": area / (w * height), "reached": bool(held),
+                "mean_thickness_m": float(np.mean(t_now)),
+                "capsule_phi": float(np.sum(t_now)) * ell / (w * height),
                 "floor_over_lid": floor_mean / p_lid_mean,
                 "step_time_s": k * dt,
                 "overlap_p99_fraction": float(np.percentile(depth, 99)) if len(depth) else 0.0,
@@ -267,7 +294,7 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
     wall = time.perf_counter() - t0
     snap = world.snapshot()
     con = world.contacts()
-    depth = con["depth_m"] / thick
+    depth = overlaps(con)
     return {"p": p, "n": n, "steps": steps, "wall_s": wall, "weight_Pa": weight_Pa,
             "overlap_p99_fraction": float(np.percentile(depth, 99)) if len(depth) else 0.0,
             "max_overlap_fraction": float(np.max(depth)) if len(depth) else 0.0,
@@ -316,7 +343,7 @@ def run(scn: ScenarioDef, where: str = "compaction") -> dict:
     err = abs(ratio / TARGET_RATIO - 1.0) if np.isfinite(ratio) else math.inf
     details = dict(s)
     details.update({
-        "links": r["n"], "tow_model": scn.tow.model,
+        "links": r["n"], "tow_model": scn.tow.model, "web": scn.tow.web,
         "crimp_stiffness_N_m_per_rad": scn.tow.crimp_stiffness_N_m_per_rad,
         "pile_weight_Pa": r["weight_Pa"], "depth_m": r["p"]["depth_m"],
         "width_m": r["p"]["width_m"], "steps": r["steps"],
