@@ -170,19 +170,23 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_continuum(args) -> int:
-    if args.map:
-        return cmd_map(args)
-    if args.calibrate:
-        return cmd_calibrate(args)
     from plaiting.continuum.answers import summarise
     from plaiting.continuum.jbox import solve
     from plaiting.continuum.params import params_from_scenario
+    from plaiting.errors import InputError
     from plaiting.outputs import check_new_output
     from plaiting.scenario import load
 
     for path, flag in ((args.vtk, "--vtk"), (args.figure, "--figure")):
         if path:
             check_new_output(path, [args.scenario], force=args.force, flag=flag)
+    if args.map and (args.calibrate or args.dem or args.vtk):
+        raise InputError("--map runs many solves and writes only a table and a figure",
+                         "jbox continuum", "leave out --calibrate, --dem and --vtk with --map")
+    if args.map:
+        return cmd_map(args)
+    if args.calibrate:
+        return cmd_calibrate(args)
     scn = load(args.scenario, list(args.set or []))
     cp = params_from_scenario(scn, args.scenario)
     sol = solve(cp)
