@@ -7,9 +7,14 @@ The levers (:data:`LEVERS`) and how each is set on the scenario:
   the box's cross-section and bend and nothing else;
 - ``b_over_a``: the bend's outer over inner radius, ``jbox.inner_radius_m`` = w / (b/a - 1);
 - ``inlet_height_m`` h (m): ``jbox.inlet_height_m``;
-- ``wall_friction`` mu_w: ``jbox.wall_friction``.
+- ``wall_friction`` mu_w: ``jbox.wall_friction``;
+- ``outlet_bed_m`` (optional, the pull-off's lever): the bed surface's height above the bend
+  centre, ``continuum.outlet_bed_m``; left out (None), the domain's own (the 1D model's
+  steady bed, or the puller's start height where the 1D model jams), so that w and mu_w then
+  also move the bed. A level-controlled pull-off holds the bed where its target is.
 
-The plant's ranges (:data:`PLANT_RANGES`): w 0.3-0.7 m, b/a 2-5, h 2-4 m, mu_w 0.05-0.4.
+The plant's ranges (:data:`PLANT_RANGES`): w 0.3-0.7 m, b/a 2-5, h 2-4 m, mu_w 0.05-0.4, and
+the bed 0.15-1 m (0.3-2 w).
 :func:`star` varies one lever at a time about the scenario's own values (each lever's line
 through the base point), :func:`grid` every combination of the levers given; each point is
 one incompressible solve (:func:`point`) and gives the flux asymmetry, the tilt rate under a
@@ -28,11 +33,13 @@ import time
 from plaiting.errors import InputError
 
 LEVERS = ("width_m", "b_over_a", "inlet_height_m", "wall_friction")
+OPTIONAL_LEVERS = ("outlet_bed_m",)
 PLANT_RANGES = {
     "width_m": (0.3, 0.4, 0.5, 0.6, 0.7),
     "b_over_a": (2.0, 3.0, 3.5, 4.0, 5.0),
     "inlet_height_m": (2.0, 2.5, 3.0, 3.5, 4.0),
     "wall_friction": (0.05, 0.1, 0.2, 0.3, 0.4),
+    "outlet_bed_m": (0.15, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0),  # 0.3-2 w at the plant's w
 }
 DEPTH_PER_WIDTH = 2.0  # c = 2 w, the plant's c : w
 ANSWERS = ("flux_asymmetry", "tilt_rate_deg_per_s", "surface_flux_asymmetry",
@@ -45,7 +52,8 @@ def base_point(scn) -> dict:
     j = scn.jbox
     w = float(j.width_m)
     return {"width_m": w, "b_over_a": (j.inner_radius_m + w) / j.inner_radius_m,
-            "inlet_height_m": float(j.inlet_height_m), "wall_friction": float(j.wall_friction)}
+            "inlet_height_m": float(j.inlet_height_m), "wall_friction": float(j.wall_friction),
+            "outlet_bed_m": scn.continuum.outlet_bed_m if scn.continuum else None}
 
 
 def overrides(pt: dict) -> list[str]:
@@ -58,10 +66,13 @@ def overrides(pt: dict) -> list[str]:
     if ratio <= 1.0:
         raise InputError(f"invalid b_over_a {ratio:g}: the outer radius must exceed the "
                          "inner", "continuum map", "use b/a > 1")
-    return [f"jbox.width_m={w!r}", f"jbox.depth_m={DEPTH_PER_WIDTH * w!r}",
-            f"jbox.inner_radius_m={w / (ratio - 1.0)!r}",
-            f"jbox.inlet_height_m={float(pt['inlet_height_m'])!r}",
-            f"jbox.wall_friction={float(pt['wall_friction'])!r}"]
+    out = [f"jbox.width_m={w!r}", f"jbox.depth_m={DEPTH_PER_WIDTH * w!r}",
+           f"jbox.inner_radius_m={w / (ratio - 1.0)!r}",
+           f"jbox.inlet_height_m={float(pt['inlet_height_m'])!r}",
+           f"jbox.wall_friction={float(pt['wall_friction'])!r}"]
+    if pt.get("outlet_bed_m") is not None:
+        out.append(f"continuum.outlet_bed_m={float(pt['outlet_bed_m'])!r}")
+    return out
 
 
 def point(scenario: str, pt: dict, sets: list[str] = ()) -> dict:
@@ -80,6 +91,8 @@ def point(scenario: str, pt: dict, sets: list[str] = ()) -> dict:
     res = summarise(cp, sol)
     c = res["inner_wall_contact"]
     return {**{k: float(pt[k]) for k in LEVERS},
+            "outlet_bed_m": res["domain"]["outlet_bed_m"],
+            "bed_set": pt.get("outlet_bed_m") is not None,
             "flux_asymmetry": res["flux_asymmetry"],
             "tilt_rate_deg_per_s": res["tilt_rate_deg_per_s"],
             "surface_flux_asymmetry": res["tilt"]["surface_flux_asymmetry"],
@@ -87,7 +100,7 @@ def point(scenario: str, pt: dict, sets: list[str] = ()) -> dict:
             "outlet_gap_fraction": c["outlet_inner"]["gap_fraction"],
             "yielded_fraction": res["yielded_fraction"],
             "inlet_top_load_Pa": res["inlet_top_load_Pa"],
-            "outlet_bed_m": res["domain"]["outlet_bed_m"],
+            "profile_height_m": res["velocity_profile_outlet"]["height_m"],
             "converged": bool(res["solver"]["converged"]),
             "picard_iterations": res["solver"]["picard_iterations"],
             "cpu_s": time.process_time() - t0}
@@ -98,11 +111,11 @@ def star_points(base: dict, ranges: dict) -> list[dict]:
     equal to the base's is not repeated)."""
     pts = [dict(base)]
     for k, vals in ranges.items():
-        if k not in LEVERS:
+        if k not in LEVERS + OPTIONAL_LEVERS:
             raise InputError(f"unknown map lever {k!r}", "continuum map",
-                             f"use one of {', '.join(LEVERS)}")
+                             f"use one of {', '.join(LEVERS + OPTIONAL_LEVERS)}")
         for v in vals:
-            if not math.isclose(float(v), base[k], rel_tol=1e-9):
+            if base.get(k) is None or not math.isclose(float(v), base[k], rel_tol=1e-9):
                 pts.append({**base, k: float(v)})
     return pts
 
@@ -142,20 +155,22 @@ def lines(result: dict) -> dict[str, list[dict]]:
     out = {}
     for k in result["ranges"]:
         on = [r for r in rows
-              if all(math.isclose(r[o], base[o], rel_tol=1e-9) for o in LEVERS if o != k)]
+              if all(math.isclose(r[o], base[o], rel_tol=1e-9) for o in LEVERS if o != k)
+              and (k == "outlet_bed_m" or r["bed_set"] == (base.get("outlet_bed_m") is not None))]
         out[k] = sorted(on, key=lambda r: r[k])
     return out
 
 
 def table(result: dict) -> str:
     """A markdown table of a map's rows."""
-    head = ("| w m | b/a | h m | mu_w | flux asym | tilt deg/s | surface asym | bend gap | "
-            "outlet gap | yielded | inlet load Pa | conv | CPU s |")
-    out = [head, "|" + "---|" * 13]
+    head = ("| w m | b/a | h m | mu_w | bed m | flux asym | tilt deg/s | surface asym | "
+            "bend gap | outlet gap | yielded | inlet load Pa | conv | CPU s |")
+    out = [head, "|" + "---|" * 14]
     for r in result["rows"]:
         out.append(
             f"| {r['width_m']:g} | {r['b_over_a']:g} | {r['inlet_height_m']:g} | "
-            f"{r['wall_friction']:g} | {r['flux_asymmetry']:+.3f} | "
+            f"{r['wall_friction']:g} | {r['outlet_bed_m']:.3g}{'' if r['bed_set'] else ' (1D)'} | "
+            f"{r['flux_asymmetry']:+.3f} | "
             f"{r['tilt_rate_deg_per_s']:+.3f} | {r['surface_flux_asymmetry']:+.3f} | "
             f"{100 * r['bend_gap_fraction']:.0f} % | {100 * r['outlet_gap_fraction']:.0f} % | "
             f"{r['yielded_fraction']:.2f} | {r['inlet_top_load_Pa']:.0f} | "
@@ -178,7 +193,7 @@ def figure(result: dict, path: str, title: str = "") -> None:
               ("outlet_gap_fraction", "outlet inner-wall gap (% of wall)", 100.0))
     fig, axs = plt.subplots(1, 4, figsize=(13, 3.4))
     labels = {"width_m": "w", "b_over_a": "b/a", "inlet_height_m": "h",
-              "wall_friction": "mu_w"}
+              "wall_friction": "mu_w", "outlet_bed_m": "bed"}
     for ax, (key, ylab, scale) in zip(axs, panels, strict=True):
         for lever, rows in per.items():
             xs = [r[lever] for r in rows]
