@@ -68,8 +68,10 @@ def _beside_dem(args, cp, sol) -> dict:
     out = compare(cp, sol, fld, geometry(cp), cp.profile_height_m)
     out["window_s"], out["n_frames"] = fld["window_s"], fld["n_frames"]
     if args.dem_contacts:
-        out["wall_contact"] = {p: dem_wall_contact(args.dem_contacts, p)
-                               for p in ("bend_inner", "outlet_inner")}
+        out["wall_contact"] = {
+            "bend_inner": dem_wall_contact(args.dem_contacts, "bend_inner"),
+            "outlet_inner": dem_wall_contact(args.dem_contacts, "outlet_inner", n_stations=6,
+                                             top_m=cp.bed_m)}
     return clean(out)
 
 

@@ -112,9 +112,11 @@ def compare(cp, sol, fields: dict, geom: JBoxGeometry, outlet_height_m: float,
 
 
 def dem_wall_contact(path: str, part: str = "bend_inner", t_from: float = -math.inf,
-                     t_to: float = math.inf, n_stations: int = 18) -> dict:
+                     t_to: float = math.inf, n_stations: int = 18,
+                     top_m: float | None = None) -> dict:
     """The DEM's contact on one wall part (from a run with contacts): per station (equal
-    angles round the bend, or equal heights up a straight wall to its top), the share of
+    angles round the bend, or equal heights up a straight wall to ``top_m``, default its
+    top: give the bed's height for the outlet), the share of
     frames in [t_from, t_to] with at least one contact and the mean normal stress (Pa).
     Returns stations' positions (deg or m), shares, stresses, and ``contact_fraction``: the
     mean share (the continuum's 1 - gap_fraction)."""
@@ -132,7 +134,8 @@ def dem_wall_contact(path: str, part: str = "bend_inner", t_from: float = -math.
         pid = -1 - ids[0]
         frames = _Frames(f)
         bend = part.startswith("bend")
-        top = geom.outlet_height_m if part.startswith("outlet") else geom.inlet_height_m
+        top = top_m if top_m is not None else (
+            geom.outlet_height_m if part.startswith("outlet") else geom.inlet_height_m)
         edges = np.linspace(0.0, 180.0 if bend else top, n_stations + 1)
         length = np.diff(edges) * (math.pi / 180.0 * geom.a if bend else 1.0)
         hit = np.zeros(n_stations)

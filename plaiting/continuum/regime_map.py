@@ -179,8 +179,9 @@ def table(result: dict) -> str:
 
 
 def figure(result: dict, path: str, title: str = "") -> None:
-    """A star map as PNG: flux asymmetry, tilt rate and inner-wall gap against each lever,
-    the lever's range mapped to [0, 1] (labels give the values)."""
+    """A star map as PNG: flux asymmetry, tilt rate and inner-wall gaps against each lever,
+    the lever's range mapped to [0, 1] (labels give the values), and every point's flux
+    asymmetry and tilt rate against its bed height in duct widths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,10 +192,10 @@ def figure(result: dict, path: str, title: str = "") -> None:
               ("tilt_rate_deg_per_s", "tilt rate (deg/s; > 0 outer side rises)", 1.0),
               ("bend_gap_fraction", "bend inner-wall gap (% of arc)", 100.0),
               ("outlet_gap_fraction", "outlet inner-wall gap (% of wall)", 100.0))
-    fig, axs = plt.subplots(1, 4, figsize=(13, 3.4))
+    fig, axs = plt.subplots(1, 5, figsize=(16, 3.4))
     labels = {"width_m": "w", "b_over_a": "b/a", "inlet_height_m": "h",
               "wall_friction": "mu_w", "outlet_bed_m": "bed"}
-    for ax, (key, ylab, scale) in zip(axs, panels, strict=True):
+    for ax, (key, ylab, scale) in zip(axs[:4], panels, strict=True):
         for lever, rows in per.items():
             xs = [r[lever] for r in rows]
             if len(xs) < 2:
@@ -207,6 +208,15 @@ def figure(result: dict, path: str, title: str = "") -> None:
         ax.set_xlabel("lever, low to high end of its range")
         ax.set_ylabel(ylab, fontsize=8)
     axs[0].legend(fontsize=7)
+    # every point against the bed's height in duct widths: the lever the others act through
+    rows = result["rows"]
+    hw = [r["outlet_bed_m"] / r["width_m"] for r in rows]
+    axs[4].plot(hw, [r["flux_asymmetry"] for r in rows], "o", ms=4, label="flux asymmetry")
+    axs[4].plot(hw, [r["tilt_rate_deg_per_s"] for r in rows], "s", ms=3, mfc="none",
+                label="tilt rate (deg/s)")
+    axs[4].axhline(0.0, color="k", lw=0.5)
+    axs[4].set_xlabel("bed height / w (all points)")
+    axs[4].legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
