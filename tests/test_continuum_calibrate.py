@@ -55,3 +55,18 @@ def test_profile_difference_of_a_profile_with_itself_and_its_mirror():
     assert same["asymmetry_difference"] == 0.0
     assert _asym(r, q) > 0  # more flux at the outer wall
     assert _asym(r, q[::-1]) == pytest.approx(-_asym(r, q), rel=1e-12)
+
+
+def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
+    from plaiting.cli import main
+    from plaiting.continuum.calibrate import calibrate
+    from plaiting.errors import InputError
+
+    with pytest.raises(InputError, match="give a run file written by jbox run"):
+        calibrate(str(tmp_path / "missing.h5"))
+    assert main(["continuum", "scenarios/plant.toml", "--map", "--dem", "run.h5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --map") and len(err.splitlines()) == 1
+    assert main(["continuum", "scenarios/plant.toml", "--map", "--map-axis",
+                 "wall_friction=low"]) == 2
+    assert "--map-axis" in capsys.readouterr().err
