@@ -10,6 +10,9 @@ Modules: :mod:`~plaiting.continuum.material` (the regularised law),
 (inputs from a scenario), :mod:`~plaiting.continuum.jbox` (the box's loads and boundaries),
 :mod:`~plaiting.continuum.answers` (what it answers), :mod:`~plaiting.continuum.checks`
 (closed forms), :mod:`~plaiting.continuum.output` (VTKHDF, figure),
+:mod:`~plaiting.continuum.calibrate` (the yield law from the DEM's stress),
+:mod:`~plaiting.continuum.compare` (a solve beside the DEM's flow),
+:mod:`~plaiting.continuum.regime_map` (the map over the plant's ranges),
 :mod:`~plaiting.continuum.cli` (``jbox continuum``).
 
 Solver choices, and why:
