@@ -482,7 +482,8 @@ class World:
     def contacts(self) -> dict[str, np.ndarray]:
         """Touching contacts of the last step: a, b (C,) (segment id, or -1 - wall part),
         point_m (C, 2), normal (C, 2) from a to b, force_N (C, 2) on b, depth_m (C,) overlap
-        (positive = penetration, the deepest of the pair's contact points)."""
+        (positive = penetration, the deepest of the pair's contact points); sorted by a, b and
+        the point, the same order in every run of the same state."""
         buf = self._buf
         buf.clear()
         F = pb.ArbiterFields
@@ -515,14 +516,20 @@ class World:
         d1 = fcols(F.DISTANCE_1, 1)[live, 0]
         d2 = np.where(count[live] > 1, fcols(F.DISTANCE_2, 1)[live, 0], np.inf)
         depth = -np.minimum(d1, d2)
+        a, b = self._ids_with_walls(a_body), self._ids_with_walls(b_body)
+        point = fcols(F.POINT_A_1, 2)[live]
+        # the engine lists arbiters in an order that follows memory addresses, so it differs
+        # between runs; sums over contacts that feed back (a servo's wall force, a web's
+        # load) would then differ in their last bits and the runs part. A canonical order:
+        order = np.lexsort((point[:, 1], point[:, 0], b, a))
         return {
-            "a": self._ids_with_walls(a_body),
-            "b": self._ids_with_walls(b_body),
-            "point_m": fcols(F.POINT_A_1, 2)[live].copy(),
-            "normal": fcols(F.NORMAL, 2)[live].copy(),
+            "a": a[order],
+            "b": b[order],
+            "point_m": point[order].copy(),
+            "normal": fcols(F.NORMAL, 2)[live][order].copy(),
             # pymunk's total impulse is the one applied to body a: negate for the force on b
-            "force_N": -fcols(F.TOTAL_IMPULSE, 2)[live] / self.substep_dt,
-            "depth_m": depth,
+            "force_N": -fcols(F.TOTAL_IMPULSE, 2)[live][order] / self.substep_dt,
+            "depth_m": depth[order],
         }
 
     def _ids_with_walls(self, body_ids: np.ndarray) -> np.ndarray:

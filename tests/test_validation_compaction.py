@@ -85,14 +85,43 @@ def test_floor_carries_the_lid(plastic_case):
                >= 30), [s["floor_over_lid"] for s in held]
 
 
+SEEDS = (1, 2, 3)
+
+
+@pytest.fixture(scope="module")
+def web_seeds(plastic_case):
+    """The scene at seeds 1-3 (the compressible web; seed 1 is ``plastic_case``)."""
+    return [plastic_case] + [run_case("compaction", [f"run.seed={s}"]) for s in SEEDS[1:]]
+
+
+def _mean_se(values):
+    v = np.asarray(values, float)
+    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v)))
+
+
+def _resolved_within(values, target, tol):
+    """The mean over seeds within ``tol`` of ``target`` by more than two standard errors:
+    a pass inside the noise is not a pass."""
+    m, se = _mean_se(values)
+    return abs(m - target) + 2 * se <= tol, (m, se, list(values))
+
+
 @pytest.mark.physics
-@pytest.mark.xfail(strict=True, reason="compressible web, seed 1: 536 kg/m3 at 6.55 kPa, x1.34 "
-                   "the plant's 400 (seed 2: 464): the fed 2D pile's loose top is 107-126 "
-                   "kg/m3 against the plant's ~67 (400 / 6), so a x5 compaction from there "
-                   "overshoots; rigid 2 mm capsules (tow.web='rigid') give 374 but only x2.3")
-def test_bottom_density_is_the_plants(plastic_case):
-    rho = plastic_case["details"]["bulk_density_bottom_kg_per_m3"]
+def test_rigid_bottom_density_is_the_plants():
+    """Rigid 2 mm capsules (the tow before the web), seed 1: 400 kg/m3 within 25 %."""
+    rho = run_case("compaction", RIGID)["details"]["bulk_density_bottom_kg_per_m3"]
     assert abs(rho / BOTTOM_DENSITY - 1) <= DENSITY_TOL, rho
+
+
+@pytest.mark.physics
+@pytest.mark.xfail(strict=True, reason="compressible web, seeds 1-3: 527, 465, 456 kg/m3 at "
+                   "6.55 kPa (mean 483 +- 22), the band's edge 500 inside two SE: the fed 2D "
+                   "pile's loose top is 107-126 kg/m3 against the plant's ~67 (400 / 6), so "
+                   "a x4-5 compaction from there overshoots")
+def test_bottom_density_is_the_plants(web_seeds):
+    ok, got = _resolved_within([c["details"]["bulk_density_bottom_kg_per_m3"]
+                                for c in web_seeds], BOTTOM_DENSITY, DENSITY_TOL * BOTTOM_DENSITY)
+    assert ok, got
 
 
 @pytest.mark.physics
@@ -105,17 +134,21 @@ def test_plastic_tow_keeps_its_set_and_elastic_does_not(plastic_case):
 
 
 @pytest.mark.physics
-def test_compaction_ratio_is_the_plants(plastic_case):
-    # the compressible web (p0 calibrated on seed 1): x4.99 at seed 1; misses at seed 2
-    # (x3.70: its loose top is denser) and at 16 substeps (x3.85); rigid capsules gave
-    # x2.0-2.7 over seeds 1-3
-    assert plastic_case["rel_error"] <= RATIO_TOL, plastic_case["details"]["compaction_ratio"]
+@pytest.mark.xfail(strict=True, reason="compressible web (p0 calibrated on seed 1): x4.91, "
+                   "x3.65, x4.1 at seeds 1-3, mean x4.2 +- 0.4 against x6 +- 30 % (x4.2-7.8): "
+                   "at the band's edge, not inside it by two SE; rigid capsules gave x2.0-2.7")
+def test_compaction_ratio_is_the_plants(web_seeds):
+    ok, got = _resolved_within([c["details"]["compaction_ratio"] for c in web_seeds],
+                               RATIO_TARGET, RATIO_TOL * RATIO_TARGET)
+    assert ok, got
 
 
 @pytest.mark.physics
-def test_compressible_web_follows_van_wyk(plastic_case):
-    d = plastic_case["details"]
-    assert d["web"] == "compressible"
-    # the free exponent of p = K (phi^n - phi0^n) on the loading branch: 2.97 at seed 1
-    # (3.96 at seed 2); rigid capsules gave 5.2-6.6
-    assert abs(d["vanwyk_exponent"] - VANWYK_N) <= VANWYK_TOL, d["vanwyk_exponent"]
+@pytest.mark.xfail(strict=True, reason="compressible web: exponent 2.99, 3.95, ~3.6 at seeds "
+                   "1-3, mean ~3.5 +- 0.3 against 3 +- 0.6: inside the band by less than two "
+                   "SE; rigid capsules gave 5.2-6.6")
+def test_compressible_web_follows_van_wyk(web_seeds):
+    assert all(c["details"]["web"] == "compressible" for c in web_seeds)
+    ok, got = _resolved_within([c["details"]["vanwyk_exponent"] for c in web_seeds],
+                               VANWYK_N, VANWYK_TOL)
+    assert ok, got
