@@ -170,18 +170,26 @@ def max_joint_stiffness(scn: ScenarioDef) -> float:
     return _chain(scn).joint_stiffness_N_m_per_rad
 
 
-def _chain(scn: ScenarioDef) -> ChainDef:
-    t = scn.tow
-    wall_mu = scn.jbox.wall_friction if scn.jbox else 0.0
-    f_tow, _ = shape_friction_pair(t.friction, wall_mu)
+def tow_chain(t, shape_friction: float) -> ChainDef:
+    """The engine's chain of a ``[tow]`` section (its links, thickness, mass per length,
+    bending stiffness and damping) with the tow shapes' friction ``shape_friction`` (the
+    tow's share of the product rule against a wall: :func:`dem.chain.shape_friction_pair`).
+    The one builder of a tow's chain: the J-box model and the validation scenes use it."""
     return ChainDef(
         segment_length_m=t.segment_length_m,
         radius_m=0.5 * t.thickness_m,
         linear_density_kg_per_m=t.linear_density_kg_per_m,
         bending_stiffness_N_m2=t.bending_stiffness,
         bending_damping_ratio=t.bending_damping_ratio,
-        friction=f_tow,
+        friction=shape_friction,
     )
+
+
+def _chain(scn: ScenarioDef) -> ChainDef:
+    t = scn.tow
+    wall_mu = scn.jbox.wall_friction if scn.jbox else 0.0
+    f_tow, _ = shape_friction_pair(t.friction, wall_mu)
+    return tow_chain(t, f_tow)
 
 
 def _hash_cells(geometry: JBoxGeometry | None, scn: ScenarioDef) -> int:

@@ -41,7 +41,7 @@ import time
 
 import numpy as np
 
-from dem.chain import ChainDef, shape_friction_pair
+from dem.chain import shape_friction_pair
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.feeder import ChainFeeder
 from dem.hinges import step_plastic
@@ -49,7 +49,7 @@ from dem.web import WebState, contact_overlap_fractions
 from dem.world import World
 from plaiting.errors import InputError
 from plaiting.scenario import ScenarioDef
-from plaiting.sim.model import tow_crimp, tow_plastic, tow_web
+from plaiting.sim.model import tow_chain, tow_crimp, tow_plastic, tow_web
 from plaiting.sim.scene import PLASTIC_AFTER_S
 from plaiting.validation.common import params, result
 from plaiting.validation.janssen import _wall_force, column_solver
@@ -160,10 +160,7 @@ def run_slot(scn: ScenarioDef, where: str) -> dict:
         raise InputError(f"tow.thickness_m {thick} is not small against compaction.width_m {w}",
                          where, "use a tow under a quarter of the slot width")
     f_tow, f_wall = shape_friction_pair(max(t.friction, 1e-9), p["wall_friction"])
-    chain = ChainDef(segment_length_m=ell, radius_m=0.5 * thick,
-                     linear_density_kg_per_m=t.linear_density_kg_per_m,
-                     bending_stiffness_N_m2=t.bending_stiffness,
-                     bending_damping_ratio=t.bending_damping_ratio, friction=f_tow)
+    chain = tow_chain(t, f_tow)
     rng = np.random.default_rng(scn.run.seed)
     crimp = tow_crimp(t, float(rng.random()))
     plastic = tow_plastic(t)

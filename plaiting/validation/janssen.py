@@ -30,16 +30,17 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
-from dem.chain import ChainDef, joint_gaps, shape_friction_pair
+from dem.chain import joint_gaps, shape_friction_pair
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.world import SolverDef, World
 from plaiting.errors import InputError
 from plaiting.scenario import ScenarioDef
-from plaiting.sim.model import resolved_substeps
-from plaiting.validation.common import params, result
+from plaiting.sim.model import tow_chain
+from plaiting.validation.common import params, result, solver_def
 
 CASE = "janssen"
 SECTION = "janssen"  # its free-form scenario section, checked by common.params
@@ -143,12 +144,9 @@ def serpentine_rows(width_m: float, height_m: float, ell: float, thick: float,
 
 def column_solver(scn: ScenarioDef, thick: float, ell: float, n: int) -> SolverDef:
     """[solver] for a packed column: spatial hash (docs/physics.md §9: 17x the BB tree on piles)."""
-    s = scn.solver
-    return SolverDef(dt_s=s.dt_s, substeps=resolved_substeps(scn), iterations=s.iterations,
-                     collision_slop_m=s.collision_slop_fraction * thick,
-                     collision_bias=s.collision_bias,
-                     spatial_hash_cell_m=2.0 * ell if s.broad_phase == "spatial_hash" else 0.0,
-                     spatial_hash_count=max(10000, 10 * n), damping=s.damping)
+    return replace(solver_def(scn, thick),
+                   spatial_hash_cell_m=2.0 * ell if scn.solver.broad_phase == "spatial_hash"
+                   else 0.0, spatial_hash_count=max(10000, 10 * n))
 
 
 def _wall_force(c: dict, part: int) -> tuple[np.ndarray, np.ndarray]:
@@ -182,10 +180,7 @@ def run_column(scn: ScenarioDef, section: str, defaults: dict, where: str) -> di
         raise InputError("tow.friction = 0 cannot express a rough wall (pymunk multiplies)",
                          where, "use tow.friction > 0")
     f_tow, f_wall = shape_friction_pair(t.friction, mu_w)
-    chain = ChainDef(segment_length_m=ell, radius_m=0.5 * thick,
-                     linear_density_kg_per_m=t.linear_density_kg_per_m,
-                     bending_stiffness_N_m2=t.bending_stiffness,
-                     bending_damping_ratio=t.bending_damping_ratio, friction=f_tow)
+    chain = tow_chain(t, f_tow)
     try:
         pos, ang, rest, per_row, rows = serpentine_rows(w, p["fill_height_m"], ell, thick,
                                                         p["row_gap"], p["row_slack"])

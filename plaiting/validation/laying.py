@@ -33,14 +33,14 @@ import time
 
 import numpy as np
 
-from dem.chain import ChainDef, Crimp, shape_friction_pair
+from dem.chain import Crimp, shape_friction_pair
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.feeder import ChainFeeder
-from dem.world import SolverDef, World
+from dem.world import World
 from plaiting.errors import InputError
 from plaiting.scenario import ScenarioDef
-from plaiting.sim.model import resolved_substeps
-from plaiting.validation.common import params, result
+from plaiting.sim.model import tow_chain
+from plaiting.validation.common import params, result, solver_def
 from plaiting.validation.heavy_fold import fold_shape, free_fold_heights
 
 CASE = "laying"
@@ -107,14 +107,8 @@ def run(scn: ScenarioDef, where: str = "laying") -> dict:
                          "use 0 < sweep_speed < feed_speed and positive width and height")
     ell, thick = t.segment_length_m, t.thickness_m
     f_tow, f_floor = shape_friction_pair(max(t.friction, 1e-9), p["floor_friction"])
-    chain = ChainDef(segment_length_m=ell, radius_m=0.5 * thick,
-                     linear_density_kg_per_m=t.linear_density_kg_per_m,
-                     bending_stiffness_N_m2=t.bending_stiffness,
-                     bending_damping_ratio=t.bending_damping_ratio, friction=f_tow)
-    s = scn.solver
-    sd = SolverDef(dt_s=s.dt_s, substeps=resolved_substeps(scn), iterations=s.iterations,
-                   collision_slop_m=s.collision_slop_fraction * thick,
-                   collision_bias=s.collision_bias, damping=s.damping)
+    chain = tow_chain(t, f_tow)
+    sd = solver_def(scn, thick)
     world = World(sd)
     world.set_chain(chain)
     rw = max(thick, 0.005)
