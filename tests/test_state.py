@@ -185,3 +185,21 @@ def test_jbox_state_refuses_a_checkpoint_that_is_not_its_runs(original, tmp_path
     assert r.returncode == 2, r.stderr
     assert "belongs to another run" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not dst.exists()
+
+
+def test_forks_bench_takes_the_run_that_made_the_state(original, tmp_path):
+    """`python -m plaiting.bench.forks A B --through T`: A is the run that kept the state B
+    started from at T; a wrong T is refused."""
+    from plaiting.bench.forks import fork_decorrelation
+
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    scn = write_scenario(tmp_path, _with_run(LEVEL, seed=7, start_state=src, sim_time_s=1.0))
+    fork = str(tmp_path / "f.h5")
+    execute(load_model(scn), fork)
+    r = fork_decorrelation(out, fork, window_s=0.5, through_s=1.0)
+    assert r["start_time_s"] == 1.0 and r["seeds"] == [1, 7]
+    with pytest.raises(ValueError, match="did not start"):
+        fork_decorrelation(out, fork, through_s=0.5)
+    with pytest.raises(ValueError, match="same state"):
+        fork_decorrelation(out, fork)

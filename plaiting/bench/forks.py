@@ -1,7 +1,9 @@
 """Decorrelation of two forks of one packed state: ``python -m plaiting.bench.forks A.h5 B.h5``.
 
 Reads two run files started from the same state (same ``start_state_sha256``, different
-seeds) and prints, for the bed tilt (per frame), the level (per level-control sample) and the
+seeds), or, with ``--through T``, a run A that passed through the state B started from at
+time T (A is the run that made it: from T on, A is what a same-seed fork would be), and
+prints, for the bed tilt (per frame), the level (per level-control sample) and the
 pull force (per step, averaged over the frame interval), the time after the state at which
 the forks have parted as far as two independent samples
 (:func:`plaiting.analysis.fork_divergence.decorrelation_time`).
@@ -47,12 +49,20 @@ def _common(ta, xa, tb, xb):
 
 
 def fork_decorrelation(path_a: str, path_b: str, window_s: float = 2.0,
-                       frame_s: float = 0.5) -> dict:
-    """Decorrelation times (s after the state) of tilt, level and pull force."""
+                       frame_s: float = 0.5, through_s: float | None = None) -> dict:
+    """Decorrelation times (s after the state) of tilt, level and pull force.
+    ``through_s``: A is the run that made B's start state at that time (module docstring)."""
     a, b = _series(path_a), _series(path_b)
-    if a["sha"] != b["sha"] or not a["sha"]:
-        raise ValueError("the two runs did not start from the same state")
-    t0 = a["t0"]
+    if through_s is None:
+        if a["sha"] != b["sha"] or not a["sha"]:
+            raise ValueError("the two runs did not start from the same state")
+        t0 = a["t0"]
+    else:
+        if abs(b["t0"] - through_s) > 1e-6 or not a["tilt_t"].size or \
+                a["tilt_t"][0] > through_s + 1e-6:
+            raise ValueError(f"B did not start at t = {through_s:g} s, or A's frames do not "
+                             "cover that time")
+        t0 = float(through_s)
     out = {"start_time_s": t0, "seeds": [a["seed"], b["seed"]], "window_s": window_s}
     t, x, y = _common(a["tilt_t"], a["tilt"], b["tilt_t"], b["tilt"])
     out["bed_tilt_deg"] = decorrelation_time(t, x, y, t0, window_s)
@@ -77,8 +87,11 @@ def main(argv=None) -> int:
     ap.add_argument("a")
     ap.add_argument("b")
     ap.add_argument("--window", type=float, default=2.0, help="RMS window (s)")
+    ap.add_argument("--through", type=float, default=None, metavar="T",
+                    help="A is the run that made B's start state at time T (s)")
     args = ap.parse_args(argv)
-    print(json.dumps(fork_decorrelation(args.a, args.b, args.window), indent=2))
+    print(json.dumps(fork_decorrelation(args.a, args.b, args.window,
+                                        through_s=args.through), indent=2))
     return 0
 
 
