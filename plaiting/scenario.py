@@ -684,6 +684,50 @@ def stored_tables(attrs: Mapping) -> dict:
         return {}
 
 
+def section_defaults(section: str) -> dict:
+    """Schema defaults of a scenario section, as the stored TOML writes them."""
+    model = SECTIONS.get(section)
+    if model is None:
+        return {}
+    return {k: f.default for k, f in model.model_fields.items()
+            if f.default is not None and not callable(f.default)}
+
+
+def first_difference(have: dict, want: dict, defaults: dict | None = None) -> str | None:
+    """The first key (sorted) whose value differs between two tables of one section; a key
+    one side lacks counts as equal when the other side holds its default (a key added later
+    keeps the old behaviour at its default)."""
+    defaults = defaults or {}
+    for k in sorted(set(have) | set(want)):
+        if k not in have and k in defaults and want.get(k) == defaults[k]:
+            continue
+        if k not in want and k in defaults and have.get(k) == defaults[k]:
+            continue
+        if have.get(k) != want.get(k):
+            return k
+    return None
+
+
+def scenario_difference(text_a: str, text_b: str) -> str | None:
+    """The first ``section.key`` in which two stored scenario texts differ, with keys one
+    text lacks taken at their defaults (:func:`first_difference`); None when they are the
+    same scenario (one may be written by a version that knew more keys)."""
+    try:
+        a, b = tomllib.loads(text_a), tomllib.loads(text_b)
+    except tomllib.TOMLDecodeError:
+        return "(scenario text)"
+    for sec in sorted(set(a) | set(b)):
+        ta, tb = a.get(sec, {}), b.get(sec, {})
+        if not isinstance(ta, dict) or not isinstance(tb, dict):
+            if ta != tb:
+                return sec
+            continue
+        key = first_difference(ta, tb, section_defaults(sec))
+        if key is not None:
+            return f"{sec}.{key}"
+    return None
+
+
 def to_toml(scn: ScenarioDef) -> str:
     """The validated scenario, every default filled in, as TOML text (stored in outputs);
     written by tomli-w. Absent optional values (derived at compile time) are left out."""

@@ -438,3 +438,26 @@ def test_a_run_killed_mid_sweep_goes_on_from_its_checkpoint(tmp_path):
     with h5py.File(path) as a, h5py.File(ref) as b:
         for k in ("time_s", "position_m", "seg_id"):
             np.testing.assert_array_equal(a[f"frames/{k}"][:], b[f"frames/{k}"][:])
+
+
+def test_an_entry_written_before_a_key_was_added_is_still_valid(tmp_path):
+    """An entry whose stored scenario lacks a key the planned one holds at its default is the
+    same run (valid); a key at another value differs."""
+    from plaiting.sweep.entry import scenario_digest
+    from plaiting.sweep.ledger import entry_path
+
+    plan = _plan(tmp_path)
+    led = tmp_path / "led"
+    led.mkdir()
+    spec = plan.runs[0]
+    planned = spec.scenario_toml
+    assert 'web = "rigid"' in planned
+    for text, state in ((planned.replace('web = "rigid"\n', ""), "valid"),
+                        (planned.replace("friction = 0.5", "friction = 0.45"), "differs")):
+        assert text != planned
+        e = {"ledger_version": 1, "name": spec.name, "seed": spec.seed,
+             "scenario_sha256": scenario_digest(text), "scenario_toml": text,
+             "start_state_sha256": spec.start_state_sha256, "metrics": {}, "series": {},
+             "fingerprint": current_fingerprint()}
+        write_json_atomic(entry_path(led, spec.name), e)
+        assert classify(plan, led, None, current_fingerprint())[0].state == state

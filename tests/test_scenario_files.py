@@ -51,3 +51,18 @@ def test_shipped_bench_scene_is_the_default_scenario():
     from plaiting.bench.loop import DEFAULT
 
     assert load(DEFAULT) == load(os.path.join(ROOT, "scenarios", "scaled_box.toml"))
+
+
+def test_scenario_difference_takes_missing_keys_at_their_defaults():
+    """Two stored texts are the same scenario when one lacks keys the other holds at their
+    defaults (a version that knew fewer keys wrote it); any other value differs."""
+    from plaiting.scenario import scenario_difference, section_defaults
+
+    d = section_defaults("tow")
+    assert d["web"] == "rigid"
+    old = '[tow]\nfriction = 0.3\n[run]\nseed = 1\n'
+    new = '[tow]\nfriction = 0.3\nweb = "rigid"\n[run]\nseed = 1\n'
+    assert scenario_difference(old, new) is None and scenario_difference(new, old) is None
+    assert scenario_difference(old, new.replace('"rigid"', '"compressible"')) == "tow.web"
+    assert scenario_difference(old, new.replace("0.3", "0.4")) == "tow.friction"
+    assert scenario_difference(old, "not = toml = ") == "(scenario text)"

@@ -48,7 +48,7 @@ import numpy as np
 
 from dem.io.atomic import write_bytes_atomic
 from plaiting.errors import InputError
-from plaiting.scenario import state_is_path, to_toml
+from plaiting.scenario import first_difference, section_defaults, state_is_path, to_toml
 from plaiting.sim import checkpoint
 
 MAGIC = b"JBOXSTATE 1\n"
@@ -166,37 +166,14 @@ def file_sha256(path: str) -> str:
     return h.hexdigest()
 
 
-def _first_difference(have: dict, want: dict, defaults: dict | None = None) -> str | None:
-    """The first key whose value differs; a key the state predates counts as equal when
-    this scenario leaves it at its default (a new key's default keeps the old behaviour)."""
-    defaults = defaults or {}
-    for k in sorted(set(have) | set(want)):
-        if k not in have and k in defaults and want.get(k) == defaults[k]:
-            continue
-        if have.get(k) != want.get(k):
-            return k
-    return None
-
-
-def _defaults(section: str) -> dict:
-    """Schema defaults of a scenario section, as the stored TOML writes them."""
-    from plaiting.scenario import SECTIONS
-
-    model = SECTIONS.get(section)
-    if model is None:
-        return {}
-    return {k: f.default for k, f in model.model_fields.items()
-            if f.default is not None and not callable(f.default)}
-
-
 def check_compatible(head: dict, model, path: str, current_versions: dict) -> None:
     """Refuse (InputError) a state that was made for another box or tow, other parts, or
     another pymunk; a dt that does not land on the state's time."""
     where = f"run.start_state = {path!r}"
     tables = _scenario_tables(_model_toml(model))
     for section in ("jbox", "tow"):
-        key = _first_difference(head.get(section, {}), tables.get(section, {}),
-                                _defaults(section))
+        key = first_difference(head.get(section, {}), tables.get(section, {}),
+                                section_defaults(section))
         if key is not None:
             was, now = head.get(section, {}).get(key), tables.get(section, {}).get(key)
             raise InputError(f"the start state was made for another {section} ({section}."
@@ -206,7 +183,7 @@ def check_compatible(head: dict, model, path: str, current_versions: dict) -> No
     want_parts = {"emitter": model.arm is not None and model.chain is not None,
                   "puller": model.puller is not None and model.chain is not None,
                   "plastic": model.plastic is not None}
-    key = _first_difference(head.get("parts", {}), want_parts)
+    key = first_difference(head.get("parts", {}), want_parts)
     if key is not None:
         raise InputError(f"the start state has {'a' if head['parts'].get(key) else 'no'} "
                          f"{key}, this scenario {'has' if want_parts[key] else 'has none'}",

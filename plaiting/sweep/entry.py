@@ -89,7 +89,7 @@ def run_identity(path: str | Path) -> dict | None:
                     "scenario_sha256": scenario_digest(_text(a.get("scenario_toml", ""))),
                     "seed": int(a["seed"]) if "seed" in a else None,
                     "start_state_sha256": _text(a.get("start_state_sha256", "")),
-                    "versions": vers}
+                    "versions": vers, "scenario_toml": _text(a.get("scenario_toml", ""))}
     except (OSError, KeyError, ValueError):
         return None
 
@@ -186,6 +186,7 @@ def build_entry(spec, run_path: str | Path, metrics: dict, analyses: list[str], 
             "name": spec.name, "index": spec.index, "params": dict(spec.params),
             "seed": int(a.get("seed", spec.seed)), "overrides": list(spec.overrides),
             "scenario_sha256": scenario_digest(stored),
+            "scenario_toml": stored,  # to tell a newer version's keys at their defaults
             "start_state_sha256": _text(a.get("start_state_sha256", "")),
             "status": _text(a.get("status", "")), "stop_reason": _text(a.get("stop_reason", "")),
             "steps": int(a.get("steps", 0)), "sim_time_s": run.get("sim_time_s"),

@@ -198,9 +198,15 @@ def classify(plan, ledger: Path, out_dir: Path | None, fingerprint: str) -> list
         entry_id = identity_of(e["scenario_sha256"], e["seed"],
                                e.get("start_state_sha256", "")) if e is not None else None
         if e is not None and entry_id != want:
-            out.append(Verdict(spec.name, "differs",
-                               f"its ledger entry ran {_what_differs(entry_id, want)}"))
-        elif file_done and file_id != want:
+            # the entry's text, or its run file's when it holds the same scenario text
+            text = e.get("scenario_toml") or (
+                ident["scenario_toml"] if file_done and file_id[0] == entry_id[0] else "")
+            if not _same_modulo_defaults(entry_id, want, text, spec.scenario_toml):
+                out.append(Verdict(spec.name, "differs",
+                                   f"its ledger entry ran {_what_differs(entry_id, want)}"))
+                continue
+        if file_done and file_id != want and not _same_modulo_defaults(
+                file_id, want, ident["scenario_toml"], spec.scenario_toml):
             out.append(Verdict(spec.name, "differs",
                                f"its run file ran {_what_differs(file_id, want)}"))
         elif e is not None and e.get("fingerprint") == fingerprint:
@@ -223,6 +229,16 @@ def classify(plan, ledger: Path, out_dir: Path | None, fingerprint: str) -> list
 def identity_of(scenario_sha256: str, seed, start_state_sha256: str = "") -> tuple:
     """What two runs must share to be the same run: scenario text, seed, start state."""
     return (scenario_sha256, None if seed is None else int(seed), start_state_sha256 or "")
+
+
+def _same_modulo_defaults(have: tuple, want: tuple, have_text: str, want_text: str) -> bool:
+    """The same run although the scenario digests differ: same seed and start state, and
+    texts that differ only by keys one version lacks, at their defaults (a sweep goes on
+    across a code change that added keys)."""
+    from plaiting.scenario import scenario_difference
+
+    return (have[1:] == want[1:] and bool(have_text) and bool(want_text)
+            and scenario_difference(have_text, want_text) is None)
 
 
 def _what_differs(have: tuple, want: tuple) -> str:

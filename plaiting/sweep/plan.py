@@ -113,6 +113,7 @@ class RunSpec:
     name: str  # file stem, safe on every file system
     scenario_sha256: str = ""  # of its validated scenario's text ('' until validated)
     start_state_sha256: str = ""  # of the packed state it starts from ('' for none)
+    scenario_toml: str = ""  # its validated scenario's text ('' until validated)
 
 
 @dataclass
@@ -303,8 +304,11 @@ def start_state_digest(model) -> str:
 
 def with_identity(spec: RunSpec, model) -> RunSpec:
     """``spec`` with the digests that identify its run (scenario text and start state)."""
+    from plaiting.scenario import to_toml
+
     return replace(spec, scenario_sha256=planned_digest(model),
-                   start_state_sha256=start_state_digest(model))
+                   start_state_sha256=start_state_digest(model),
+                   scenario_toml=to_toml(model.scenario))
 
 
 def validate_run(plan: SweepPlan, spec: RunSpec):

@@ -112,7 +112,7 @@ def resumable(path: Path, spec: RunSpec) -> bool:
     goes on from the checkpoint instead of starting the run again."""
     from dem.io.reader import open_run
     from plaiting.provenance import versions
-    from plaiting.scenario import stored_text
+    from plaiting.scenario import scenario_difference, stored_text
     from plaiting.sim import checkpoint
     from plaiting.sweep.entry import scenario_digest
 
@@ -125,9 +125,10 @@ def resumable(path: Path, spec: RunSpec) -> bool:
         with open_run(str(src)) as f:
             if src == path and f.attrs.get("status") != "interrupted":
                 return False
-            if spec.scenario_sha256 and scenario_digest(stored_text(f.attrs)) != \
-                    spec.scenario_sha256:
-                return False
+            text = stored_text(f.attrs)
+            if spec.scenario_sha256 and scenario_digest(text) != spec.scenario_sha256 and \
+                    scenario_difference(text, spec.scenario_toml) is not None:
+                return False  # another scenario, not only keys added since at defaults
             if int(f.attrs.get("seed", -1)) != spec.seed:
                 return False
             checkpoint.check_identity(str(path), f, versions())
