@@ -211,12 +211,26 @@ def test_report_checks_every_input_before_making_its_folder(runs, tmp_path, caps
     assert not rep.exists()
 
 
+def _interpreter_start_s() -> float:
+    """Wall time this machine takes to start a bare interpreter (its own site import), the
+    longest of three: a signal before that is the interpreter's, not jbox's (Python stops
+    with 'Fatal Python error: init_import_site')."""
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+        times.append(time.perf_counter() - t0)
+    return max(times)
+
+
 @pytest.mark.parametrize("delay_s", [0.1, 0.2, 0.35, 0.6, 1.0, 1.5])
 def test_sigint_at_any_moment_is_one_line_and_130(small_scenario, tmp_path, delay_s):
+    """Any moment once the interpreter runs: ``delay_s`` after its start-up time."""
     out = tmp_path / "r.h5"
+    boot = _interpreter_start_s()
     proc = _jbox("run", str(small_scenario), "-o", str(out), "--sim-time", "30", "--quiet",
                  "--set", "run.checkpoint_interval_s=0.5")
-    time.sleep(delay_s)
+    time.sleep(boot + delay_s)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err[-2000:]

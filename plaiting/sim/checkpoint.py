@@ -38,6 +38,7 @@ from dem.guards import GuardState
 from dem.io.atomic import write_bytes_atomic
 from dem.io.digests import frames_digest
 from dem.io.diskspace import ensure_free
+from dem.io.framed import FramedError, frame, read_framed
 from plaiting.sim.scene import Scene
 
 VERSION = 2
@@ -123,11 +124,8 @@ def save(run_path: str, ck: Checkpoint, attrs, run_file=None) -> Checkpoint:
     :class:`dem.io.diskspace.DiskFullError` before anything is written; any failure leaves the
     previous checkpoint in place and no temporary behind."""
     blob = pickle.dumps(ck, protocol=pickle.HIGHEST_PROTOCOL)
-    head = json.dumps({"identity": identity(attrs), "nbytes": len(blob),
-                       "sha256": hashlib.sha256(blob).hexdigest(),
-                       **({"progress": progress(run_file, ck)} if run_file is not None else {})},
-                      sort_keys=True)
-    data = MAGIC + head.encode() + b"\n" + blob
+    data = frame(MAGIC, {"identity": identity(attrs), **(
+        {"progress": progress(run_file, ck)} if run_file is not None else {})}, blob)
     ensure_free(os.path.dirname(os.path.abspath(run_path)), len(data), "a checkpoint")
     write_bytes_atomic(ckpt_path(run_path), data)
     return loads(blob)
@@ -137,26 +135,18 @@ def read_header(run_path: str) -> tuple[dict, bytes]:
     """The checkpoint's header and its (verified) pickle bytes; CheckpointError if unusable."""
     path = ckpt_path(run_path)
     try:
-        with open(path, "rb") as fh:
-            magic = fh.read(len(MAGIC))
-            line = fh.readline(MAX_HEADER)
-            blob = fh.read()
-    except OSError as exc:
-        raise CheckpointError(path, f"cannot read it ({exc.__class__.__name__})",
-                              "check the file") from None
-    if magic != MAGIC:
-        raise CheckpointError(path, "not a jbox checkpoint of this version (garbage, empty, "
-                              "or written by another jbox)")
-    try:
-        head = json.loads(line)
-        ok = isinstance(head, dict) and isinstance(head.get("identity"), dict)
-    except ValueError:
-        ok = False
-    if not ok:
-        raise CheckpointError(path, "its header is damaged")
-    if len(blob) != head.get("nbytes") or hashlib.sha256(blob).hexdigest() != head.get("sha256"):
-        raise CheckpointError(path, "truncated or damaged (length or checksum differs)")
-    return head, blob
+        return read_framed(path, MAGIC, MAX_HEADER,
+                           lambda head: isinstance(head.get("identity"), dict))
+    except FramedError as exc:
+        what, fix = {
+            "unreadable": (f"cannot read it ({exc.detail})", "check the file"),
+            "magic": ("not a jbox checkpoint of this version (garbage, empty, or written by "
+                      "another jbox)", None),
+            "header": ("its header is damaged", None),
+            "damaged": ("truncated or damaged (length or checksum differs)", None),
+        }[exc.kind]
+        raise (CheckpointError(path, what, fix) if fix else CheckpointError(path, what)
+               ) from None
 
 
 def check_identity(run_path: str, f, current_versions: dict | None = None) -> None:

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import lzma
 import os
 import tomllib
@@ -47,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.io.atomic import write_bytes_atomic
+from dem.io.framed import FramedError, frame, read_framed
 from plaiting.errors import InputError
 from plaiting.scenario import first_difference, section_defaults, state_is_path, to_toml
 from plaiting.sim import checkpoint
@@ -118,7 +118,7 @@ def write(out_path: str, ckpt_blob: bytes, scenario_toml: str, *, made_by: str =
         "nbytes": len(payload),
         "sha256": hashlib.sha256(payload).hexdigest(),
     }
-    data = MAGIC + json.dumps(head, sort_keys=True).encode() + b"\n" + payload
+    data = frame(MAGIC, head, payload)
     write_bytes_atomic(out_path, data)
     return head
 
@@ -133,28 +133,17 @@ def read_header(path: str) -> tuple[dict, bytes]:
     """The header and the verified (still compressed) payload; InputError if unusable."""
     where = f"run.start_state = {path!r}"
     try:
-        with open(path, "rb") as fh:
-            magic = fh.read(len(MAGIC))
-            line = fh.readline(MAX_HEADER)
-            payload = fh.read()
-    except OSError as exc:
-        raise InputError(f"cannot read the start state ({exc.__class__.__name__})", where,
-                         "check the file") from None
-    if magic != MAGIC:
-        raise InputError("not a jbox state file of this version", where,
-                         f"give a {SUFFIX} file written by 'jbox state'")
-    try:
-        head = json.loads(line)
-        ok = isinstance(head, dict) and head.get("format") == 1
-    except ValueError:
-        ok = False
-    if not ok:
-        raise InputError("the start state's header is damaged", where, "write the state again")
-    if len(payload) != head.get("nbytes") or \
-            hashlib.sha256(payload).hexdigest() != head.get("sha256"):
-        raise InputError("the start state is truncated or damaged (length or checksum "
-                         "differs)", where, "write the state again")
-    return head, payload
+        return read_framed(path, MAGIC, MAX_HEADER, lambda head: head.get("format") == 1)
+    except FramedError as exc:
+        what, fix = {
+            "unreadable": (f"cannot read the start state ({exc.detail})", "check the file"),
+            "magic": ("not a jbox state file of this version",
+                      f"give a {SUFFIX} file written by 'jbox state'"),
+            "header": ("the start state's header is damaged", "write the state again"),
+            "damaged": ("the start state is truncated or damaged (length or checksum "
+                        "differs)", "write the state again"),
+        }[exc.kind]
+        raise InputError(what, where, fix) from None
 
 
 def file_sha256(path: str) -> str:
