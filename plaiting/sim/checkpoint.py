@@ -35,7 +35,7 @@ import pickle
 from dataclasses import dataclass
 
 from dem.guards import GuardState
-from dem.io.atomic import write_bytes_atomic
+from dem.io.atomic import remove_temporaries, write_bytes_atomic
 from dem.io.digests import frames_digest
 from dem.io.diskspace import ensure_free
 from dem.io.framed import FramedError, frame, read_framed
@@ -206,6 +206,6 @@ def load(run_path: str) -> Checkpoint:
 
 
 def remove(run_path: str) -> None:
-    for p in (ckpt_path(run_path), ckpt_path(run_path) + ".tmp"):
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(p)
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(ckpt_path(run_path))
+    remove_temporaries(ckpt_path(run_path))  # a killed writer's

@@ -34,56 +34,29 @@ started from a packed state) all match the plan's (:func:`identity_of`).
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from dem.io.atomic import remove_temporaries, write_bytes_atomic
 from plaiting.sweep.entry import LEDGER_VERSION, run_identity
 
 PLAN_FILE = "sweep.json"
 STALE_TMP_S = 600.0  # a temporary older than this is a killed writer's
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)
 STATES = ("valid", "stale", "recorded", "differs", "missing")
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    """Write ``obj`` as JSON to ``path``: a temporary in the same folder, fsync, rename.
+    """Write ``obj`` as JSON to ``path`` atomically (:func:`dem.io.atomic.write_bytes_atomic`).
 
     A failure (full disk, a kill) leaves ``path`` as it was and, short of a kill, no
-    temporary behind.
+    temporary behind; a killed writer's temporary is removed by a later write once old.
     """
     from plaiting.jsonsafe import json_safe
 
-    path = Path(path)
     data = json.dumps(json_safe(obj), indent=1, sort_keys=False).encode() + b"\n"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # as an ordinary new file (mkstemp makes it 0600)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    for old in path.parent.glob(f".{path.name}.*.tmp"):  # a killed writer's, not a live one's
-        with contextlib.suppress(OSError):
-            if time.time() - old.stat().st_mtime > STALE_TMP_S:
-                old.unlink()
-    # the rename itself on disk (best effort: not every file system allows it)
-    with contextlib.suppress(OSError):
-        dfd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
+    write_bytes_atomic(path, data)
+    remove_temporaries(path, STALE_TMP_S)  # a killed writer's, not a live one's
 
 
 def entry_path(ledger: Path, name: str) -> Path:
