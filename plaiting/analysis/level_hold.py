@@ -71,10 +71,4 @@ def level_hold(t_s, level_m, nip_m_per_s, feed_m_per_s: float, target_m: float,
     return out
 
 
-def holds(result: dict) -> bool | None:
-    """Both tests passed (None when not measured)."""
-    a, b = result.get("v_equals_u"), result.get("level_held")
-    return None if a is None or b is None else bool(a and b)
-
-
-__all__ = ["level_hold", "holds", "V_TOL", "LEVEL_TOL_M", "WINDOW_S"]
+__all__ = ["level_hold", "V_TOL", "LEVEL_TOL_M", "WINDOW_S"]

@@ -50,7 +50,8 @@ def t975(df: int) -> float:
     return float(t.ppf(0.975, df))
 
 
-def _arr(x) -> np.ndarray:
+def float_array(x) -> np.ndarray:
+    """A list with None for missing values as a float array (NaN where missing)."""
     return np.array([math.nan if v is None else float(v) for v in x], dtype=np.float64)
 
 
@@ -60,25 +61,27 @@ def block_mean_se(t_s, v, block_s: float = DEFAULT_BLOCK_S) -> dict:
     t_s, v: (F,) arrays (NaN where unmeasured). Blocks of ``block_s`` seconds from the first
     finite sample; a block counts when at least half its frames are measured (the frame
     interval is the median spacing of the measured frames). Returns n_blocks, block_s,
+    block_t_s (the counted blocks' centre times),
     se (std of the block means / sqrt(n_blocks); None for fewer than 2 blocks), ci_low,
     ci_high (mean of the block means +- t975(n_blocks - 1) se) and block_means.
     """
-    t, x = _arr(t_s), _arr(v)
+    t, x = float_array(t_s), float_array(v)
     n = min(len(t), len(x))
     t, x = t[:n], x[:n]
     ok = np.isfinite(t) & np.isfinite(x)
     out = {"n_blocks": 0, "block_s": float(block_s), "se": None, "ci_low": None,
-           "ci_high": None, "block_means": []}
+           "ci_high": None, "block_means": [], "block_t_s": []}
     if ok.sum() < 2 or not block_s > 0:
         return out
     tt, xx = t[ok], x[ok]
     dt = float(np.median(np.diff(tt))) if len(tt) > 1 else block_s
     per_block = max(1.0, block_s / dt) if dt > 0 else 1.0
     k = np.floor((tt - tt[0]) / block_s + 1e-9).astype(np.int64)
-    means = [float(xx[k == b].mean()) for b in np.unique(k)
-             if np.count_nonzero(k == b) >= 0.5 * per_block]
+    kept = [b for b in np.unique(k) if np.count_nonzero(k == b) >= 0.5 * per_block]
+    means = [float(xx[k == b].mean()) for b in kept]
     out["n_blocks"] = len(means)
     out["block_means"] = means
+    out["block_t_s"] = [float(tt[0] + block_s * (b + 0.5)) for b in kept]
     if len(means) >= 2:
         m = float(np.mean(means))
         se = float(np.std(means, ddof=1) / math.sqrt(len(means)))
@@ -110,7 +113,7 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
     consecutive measured frames) and block_std_2s_deg (the std of 2 s means: the spread a
     2 s time window leaves).
     """
-    t, d = _arr(t_s), _arr(deg)
+    t, d = float_array(t_s), float_array(deg)
     n = min(len(t), len(d))
     t, d = t[:n], d[:n]
     ok = np.isfinite(d) & np.isfinite(t)
@@ -155,7 +158,7 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
 
 def mean_ci(values) -> dict:
     """Mean over the finite values, their std, and a 95 % t interval of the mean."""
-    v = _arr(values)
+    v = float_array(values)
     v = v[np.isfinite(v)]
     n = len(v)
     out = {"n": n, "mean": None, "std": None, "ci_low": None, "ci_high": None,

@@ -26,7 +26,7 @@ import sys
 import numpy as np
 
 from plaiting.analysis.tilt_companions import companions, phase_correlation
-from plaiting.analysis.tilt_stats import block_mean_se, mean_ci
+from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
 from plaiting.jsonsafe import json_safe
 from plaiting.scenario import stored_tables
 
@@ -35,10 +35,6 @@ BLOCK_S = 5.0
 ESTIMATORS = {"grid": ("bed_tilt", "deg_series"),
               "mass": ("bed_tilt", "mass_deg_series"),
               "mass_domed": ("bed_tilt", "mass_deg_domed_series")}
-
-
-def _arr(x) -> np.ndarray:
-    return np.array([math.nan if v is None else float(v) for v in (x or [])], np.float64)
 
 
 def _drift(block_t: np.ndarray, block_v: np.ndarray) -> dict:
@@ -53,20 +49,6 @@ def _drift(block_t: np.ndarray, block_v: np.ndarray) -> dict:
     return {"per_s": float(coef[1]), "se_per_s": float(math.sqrt(cov[1, 1]))}
 
 
-def _blocks(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Block centres (s) and means of a series, blocked as :func:`block_mean_se` does."""
-    m = np.isfinite(t) & np.isfinite(v)
-    tt, vv = t[m], v[m]
-    if len(tt) < 2:
-        return np.zeros(0), np.zeros(0)
-    dt = float(np.median(np.diff(tt)))
-    per = max(1.0, BLOCK_S / dt) if dt > 0 else 1.0
-    k = np.floor((tt - tt[0]) / BLOCK_S + 1e-9).astype(np.int64)
-    keep = [b for b in np.unique(k) if np.count_nonzero(k == b) >= 0.5 * per]
-    return (np.array([tt[0] + BLOCK_S * (b + 0.5) for b in keep]),
-            np.array([vv[k == b].mean() for b in keep]))
-
-
 def estimator_stats(t: np.ndarray, deg: np.ndarray) -> dict:
     """Mean (of the block means), SE, 95 % interval, sd, share beyond THRESHOLD_DEG and
     drift of one tilt series (F,) over its measured frames (NaN = none)."""
@@ -79,8 +61,7 @@ def estimator_stats(t: np.ndarray, deg: np.ndarray) -> dict:
            "n_blocks": b.get("n_blocks"),
            "sd_deg": float(np.std(deg[m], ddof=1)) if m.sum() > 1 else None,
            "frac_beyond": float(np.mean(np.abs(deg[m]) > THRESHOLD_DEG)) if m.any() else None}
-    bt, bv = _blocks(t, deg)
-    d = _drift(bt, bv)
+    d = _drift(np.asarray(b["block_t_s"]), means)
     out.update(drift_deg_per_s=d["per_s"], drift_se_deg_per_s=d["se_per_s"])
     return out
 
@@ -108,16 +89,18 @@ def run_answer(path: str, t_from: float | None = None, t_to: float | None = None
         fs = frame_series(f)
         win, lo, hi = _window(f, t_from, t_to)
         scn = stored_tables(f.attrs)
-    t = _arr(met["bed_tilt"]["deg_series_t"])[win]
-    est = {name: estimator_stats(t, _arr(met[g][k])[win]) for name, (g, k) in ESTIMATORS.items()}
-    tilt = _arr(met["bed_tilt"]["mass_deg_series"])[win]
+    t = float_array(met["bed_tilt"]["deg_series_t"])[win]
+    est = {name: estimator_stats(t, float_array(met[g][k])[win])
+           for name, (g, k) in ESTIMATORS.items()}
+    tilt = float_array(met["bed_tilt"]["mass_deg_series"])[win]
     comp_series = {
-        "inner_gap_fraction_of_outlet": _arr(met["inner_gap"]["fraction_of_outlet_series"])[win],
-        "bed_level_m": _arr(met["bed_tilt"]["mass_height_series_m"])[win],
-        "pull_force_N": _arr(fs.get("pull_force_N"))[win] if "pull_force_N" in fs else None,
-        "nip_speed_m_per_s": (_arr(fs.get("nip_speed_m_per_s"))[win]
+        "inner_gap_fraction_of_outlet": float_array(
+            met["inner_gap"]["fraction_of_outlet_series"])[win],
+        "bed_level_m": float_array(met["bed_tilt"]["mass_height_series_m"])[win],
+        "pull_force_N": float_array(fs.get("pull_force_N"))[win] if "pull_force_N" in fs else None,
+        "nip_speed_m_per_s": (float_array(fs.get("nip_speed_m_per_s"))[win]
                               if "nip_speed_m_per_s" in fs else None),
-        "arm_x_m": _arr(fs.get("arm_x_m"))[win] if "arm_x_m" in fs else None,
+        "arm_x_m": float_array(fs.get("arm_x_m"))[win] if "arm_x_m" in fs else None,
     }
     comp_series = {k: v for k, v in comp_series.items() if v is not None and len(v) == len(t)}
     period = float(scn.get("emitter", {}).get("period_s") or 0.0)
