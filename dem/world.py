@@ -140,7 +140,7 @@ class World:
         """Solver settings for the steps to come (a run started from a saved state with
         another ladder rung). Setting the values a space already has changes nothing, so a
         restored state goes on bit for bit. A spatial hash cannot be turned back into the
-        BB tree: a state built with a hash keeps it."""
+        BB tree: a state built with a hash keeps it (a loaded one gets it back on load)."""
         s = self.space
         s.iterations = solver.iterations
         s.collision_slop = solver.collision_slop_m
@@ -390,6 +390,11 @@ class World:
         self._wall_of_body = {b.id: i for b, i in zip(self._wall_bodies, state["_wall_parts"],
                                                      strict=True)}
         self._id_map_dirty = True
+        # pymunk pickles the shapes but not the broad phase: a loaded space is on the BB tree
+        # again, 1.2-1.3x slower on a packed box, until the hash is chosen anew
+        if self.solver.spatial_hash_cell_m > 0:
+            self.space.use_spatial_hash(self.solver.spatial_hash_cell_m,
+                                        self.solver.spatial_hash_count)
 
     # -- stepping ---------------------------------------------------------------------------
     def step(self, before_substep=None) -> None:

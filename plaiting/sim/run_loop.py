@@ -29,6 +29,7 @@ import numpy as np
 
 from dem.chain import joint_gaps
 from dem.guards import GuardLimits, GuardState, Remedies, StabilityError
+from dem.heap import frozen_heap, refreeze
 from dem.io.diskspace import DiskFullError, ensure_free, is_disk_full
 from dem.io.lock import writer_lock
 from dem.io.runfile import RunFileWriter, WallPolyline
@@ -342,6 +343,7 @@ def _checkpoints(lp: _LoopState, step: int) -> None:
         lp.scene, step, lp.guards, wall, lp.writer.counts()), lp.writer.f.attrs,
         run_file=lp.writer.f)
     lp.scene, lp.guards = ck.scene, ck.guards
+    refreeze()  # the old scene's objects freed, the restored copy's out of the collector's walk
     if lp.scene.model.scenario.run.keep_states:
         _keep_state(lp.writer, step * lp.dt)
 
@@ -489,10 +491,11 @@ def _loop(scene: Scene, writer: RunFileWriter, guards: GuardState, start_step: i
     if threading.current_thread() is threading.main_thread():  # signals only there
         old = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        while step < n_steps:
-            if stop["signal"] is not None:
-                raise KeyboardInterrupt
-            step = advance(lp, step, monitor)
+        with frozen_heap():  # the scene's objects out of the cyclic collector's walk
+            while step < n_steps:
+                if stop["signal"] is not None:
+                    raise KeyboardInterrupt
+                step = advance(lp, step, monitor)
     except KeyboardInterrupt:
         status, reason = "interrupted", f"interrupted at step {step}"
         try:
