@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 
@@ -47,3 +48,40 @@ def test_snapshot_maps_engine_rows_to_ids_and_energy_sums():
     assert math.isclose(v2, 4 + 25 + 81) and w2 == 0.0
     w.remove_segment(5)
     np.testing.assert_array_equal(w.snapshot()["seg_id"], [2, 9])
+
+
+# --- broad phase across a load ------------------------------------------------------------
+
+
+def _scattered_world(cell_m: float) -> World:
+    """300 free segments scattered over a 1 m square (seeded), no walls."""
+    w = World(SolverDef(dt_s=1e-3, spatial_hash_cell_m=cell_m, spatial_hash_count=2000),
+              gravity_m_per_s2=(0.0, 0.0))
+    w.set_chain(ChainDef(segment_length_m=0.01, radius_m=0.002, linear_density_kg_per_m=0.3,
+                         bending_stiffness_N_m2=0.0))
+    rng = np.random.default_rng(1)
+    for k in range(300):
+        x, y = rng.random(2)
+        w.add_segment(k, (float(x), float(y)), float(rng.random()), (0.0, 0.0))
+    return w
+
+
+def _query_order(w: World) -> list[int]:
+    """Shape order of a box query: the broad phase's own traversal order (hash cells or tree
+    nodes), so it tells which index a space is using."""
+    import pymunk
+
+    seg_of = {id(s): k for k, s in w._shapes.items()}
+    return [seg_of[id(s)] for s in w.space.bb_query(pymunk.BB(0, 0, 1, 1), pymunk.ShapeFilter())]
+
+
+def test_a_loaded_world_is_on_its_spatial_hash_again():
+    """pymunk pickles no broad phase; a World chosen with a spatial hash must be on it after
+    a load (else every run from a state or checkpoint steps on the slower BB tree). Checked
+    by the query order, which is the index's own: the loaded world's must be the hashed
+    world's, not the tree's."""
+    hashed = _scattered_world(0.02)
+    tree = _scattered_world(0.0)
+    assert _query_order(hashed) != _query_order(tree)  # the check can tell them apart
+    loaded = pickle.loads(pickle.dumps(hashed))
+    assert _query_order(loaded) == _query_order(hashed)
