@@ -162,10 +162,15 @@ def test_validate_continuum_passes():
 
 @pytest.mark.physics
 @pytest.mark.xfail(strict=True, reason="the compressible Picard iteration does not converge "
-                   "on the box: the outlet's mass flux is 10-20 % off the feed (tolerance 1 %)")
+                   "on the box: rho(p) changes over p_c = 7 Pa, the pressure of the nearly "
+                   "rigid outlet is set only to the yield stress's scale (100 Pa), so the "
+                   "density at the outlet flips each iteration; outlet flux 9-14 % off the "
+                   "feed (tolerance 1 %)")
 def test_compressible_box_conserves_mass():
-    """Tolerance 1 % of lambda_l U at every section; measured: inlet and bend within 0.2 %,
-    the outlet 14-22 % high, the iteration not converged (changes of 10-20 % per step)."""
+    """Tolerance 1 % of lambda_l U at every section. Measured (the density under-relaxed by
+    0.15 on its own, plain Picard on u, p): inlet and bend within 0.1 %, the outlet 9-14 %
+    off, the density still changing 8-12 % per iteration after 84 iterations at eps
+    1e-2 V_in / w (at eps = V_in / w it settles to 3e-3 per iteration and stalls there)."""
     from plaiting.continuum.checks import MASS_TOL, mass_conservation
     from plaiting.scenario import load
     from plaiting.validation import scenario_path

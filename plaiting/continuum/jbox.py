@@ -25,7 +25,7 @@ import numpy as np
 
 from plaiting.continuum.mesh import jbox as jbox_mesh
 from plaiting.continuum.params import ContinuumParams, G
-from plaiting.continuum.stokes import Problem, Solution, Solver, Wall
+from plaiting.continuum.stokes import ANDERSON_DEPTH, Problem, Solution, Solver, Wall
 from plaiting.geometry import WALL_PARTS
 
 
@@ -50,6 +50,10 @@ def problem(cp: ContinuumParams) -> Problem:
 
 def solve(cp: ContinuumParams, log=None) -> Solution:
     """One steady solve of the box, continued in eps down to ``cp.eps_per_s``."""
-    relax = 0.7 if cp.law.pressure_dependent or cp.compressible else 1.0
+    relax = 0.7 if cp.law.pressure_dependent else 1.0
+    # compressible: plain Picard on (u, p), the density under-relaxed on its own (Anderson
+    # mixing of the three together stalls at a density change of 2-6e-2)
+    anderson = 0 if cp.compressible else ANDERSON_DEPTH
     return Solver(problem(cp)).solve(cp.eps_per_s, tol=cp.picard_tolerance,
-                                     max_iter=cp.max_iterations, relax=relax, log=log)
+                                     max_iter=cp.max_iterations, relax=relax, log=log,
+                                     anderson=anderson)

@@ -51,6 +51,7 @@ PENALTY = 1e4  # wall normal penalty kappa = PENALTY * lambda / h
 EPS_STEP = 10.0  # eps continuation: each level eps / 10
 LEVEL_ITER = 12  # Picard iterations at most on a level before the last
 ANDERSON_DEPTH = 5  # Anderson mixing of the Picard map: past iterates kept
+DENSITY_RELAX = 0.15  # compressible: under-relaxation of the lagged density (0.3 stalls at 1e-2)
 PIVOT = 0.1  # SuperLU partial-pivoting threshold: 1.0 fills the factors 3-5 times slower
 PERMC = "COLAMD"  # SuperLU column ordering: the fastest here (MMD orderings 10-300 x slower)
 
@@ -259,6 +260,9 @@ class Solver:
             [np.array([self.nu + self.pin])] if self.pin is not None else []))
         self.is_fixed = np.zeros(self.nu + self.np_, bool)
         self.is_fixed[self.fixed_all] = True
+        # P1 shape functions' gradients at the cells' quadrature points (np_b, 2, nel, nq)
+        self.pgrad = np.stack([np.asarray(self.bp.basis[k][0].grad)
+                               for k in range(len(self.bp.basis))])
 
     # -- fields of an iterate ---------------------------------------------------------------
     def cell_rate(self, u):
@@ -288,8 +292,10 @@ class Solver:
         return sigma_n, 2.0 * eta * dnt, ut, eta
 
     # -- one linear solve ---------------------------------------------------------------------
-    def linear_solve(self, u, p, eps):
-        """The next Picard iterate from (u, p) (None: the first, Newtonian at eps)."""
+    def linear_solve(self, u, p, eps, rho_nodes=None, newton_density=None):
+        """The next Picard iterate from (u, p) (None: the first, Newtonian at eps).
+        rho_nodes (basis_p.N,) kg/m^3: the lagged density at the pressure nodes
+        (compressible); None: rho(p) of this iterate."""
         prob, c, law = self.prob, self.cells, self.prob.law
         if u is None:
             pq = np.zeros(c.dx.shape)
@@ -297,7 +303,10 @@ class Solver:
         else:
             pq = self.cell_p(p)
             eta = law.viscosity(self.cell_rate(u), eps, pq)
-        rho = np.asarray(prob.density(np.maximum(pq, 0.0)), float) * np.ones(c.dx.shape)
+        if rho_nodes is not None:
+            rho = self.cell_p(rho_nodes)
+        else:
+            rho = np.asarray(prob.density(np.maximum(pq, 0.0)), float) * np.ones(c.dx.shape)
         w = 4.0 * eta * c.dx
         Kd = (np.einsum("ieq,jeq,eq->eij", c.a, c.a, w)
               + np.einsum("ieq,jeq,eq->eij", c.b, c.b, w)).ravel()
@@ -331,8 +340,9 @@ class Solver:
                 np.add.at(f, fa.edofs, np.einsum("ifq,fq->if", fa.vt, kt * uwt * fa.dx))
         # pressure blocks: -B^T (velocity rows) and -B (continuity rows)
         Bd = self.B0
-        if prob.compressible and u is not None:
-            lr = np.log(np.asarray(prob.density(np.maximum(p, 0.0)), float))
+        if prob.compressible and (u is not None or rho_nodes is not None):
+            lr = np.log(rho_nodes if rho_nodes is not None else
+                        np.asarray(prob.density(np.maximum(p, 0.0)), float))
             # grad ln rho at the quadrature points: P1 gradient, constant per cell
             glr = np.asarray(self.bp.interpolate(lr).grad)  # (2, nel, nq)
             vg = np.einsum("iceq,ceq->ieq", c.val, glr)
@@ -343,6 +353,20 @@ class Solver:
         rows += [self.B_cols, self.B_rows + nu]
         cols += [self.B_rows + nu, self.B_cols]
         data += [-Bd, -Bc]
+        newton_rhs = None
+        if newton_density is not None and u is not None:
+            # d ln rho / dp at the nodes: ln rho(p) ~ ln rho(p_k) + s (p - p_k) in u.grad ln rho
+            s_n = newton_density
+            uq = _at(u, c.edofs, c.val)  # (2, nel, nq)
+            adv = np.einsum("ceq,jceq->jeq", uq, self.pgrad)  # u_k . grad psi_j
+            Cd = np.einsum("keq,jeq,eq->ekj", c.psi, adv, c.dx) * s_n[c.pdofs.T][:, None, :]
+            Cr = np.broadcast_to(c.pdofs.T[:, :, None], Cd.shape).ravel() + nu
+            Cc = np.broadcast_to(c.pdofs.T[:, None, :], Cd.shape).ravel() + nu
+            rows.append(Cr)
+            cols.append(Cc)
+            data.append(-Cd.ravel())
+            newton_rhs = -sp.csr_matrix((Cd.ravel(), (Cr - nu, Cc - nu)),
+                                        shape=(self.np_, self.np_)) @ p
         rows, cols, data = np.concatenate(rows), np.concatenate(cols), np.concatenate(data)
         keep = ~self.is_fixed[rows]
         N = nu + self.np_
@@ -351,10 +375,11 @@ class Solver:
         cols = np.concatenate([cols[keep], fx])
         data = np.concatenate([data[keep], np.ones(len(fx))])
         A = sp.csc_matrix((data, (rows, cols)), shape=(N, N))
-        rhs = np.concatenate([f, np.zeros(self.np_)])
+        rhs = np.concatenate([f, np.zeros(self.np_) if newton_rhs is None else newton_rhs])
         rhs[self.fixed_u] = self.x0[self.fixed_u]
-        if self.p_at_fixed is not None and u is not None:
-            rho_in = np.asarray(prob.density(np.maximum(self.p_at_fixed @ p, 0.0)), float)
+        if self.p_at_fixed is not None and (u is not None or rho_nodes is not None):
+            rho_in = (self.p_at_fixed @ rho_nodes if rho_nodes is not None else
+                      np.asarray(prob.density(np.maximum(self.p_at_fixed @ p, 0.0)), float))
             rhs[self.fixed_u] *= float(prob.density(0.0)) / rho_in
         if self.pin is not None:
             rhs[nu + self.pin] = 0.0
@@ -366,25 +391,34 @@ class Solver:
 
     def solve(self, eps_target: float, tol: float = 1e-4, max_iter: int = 60,
               relax: float = 1.0, eps_step: float = EPS_STEP, log=None,
-              anderson: int = ANDERSON_DEPTH) -> Solution:
+              anderson: int = ANDERSON_DEPTH, density_relax: float = DENSITY_RELAX
+              ) -> Solution:
         """Picard with continuation in eps (module docstring); ``log(row)`` per iteration.
         Levels before the last stop at 10 tol (they only start the next). The Picard map is
         accelerated by Anderson mixing of depth ``anderson`` (0: plain Picard, damped by
-        ``relax``), restarted at each eps level."""
+        ``relax``), restarted at each eps level. Compressible, the density is a state of its
+        own at the pressure nodes, lagged and under-relaxed by ``density_relax``:
+        rho <- rho + density_relax (rho(p) - rho); an iteration's change is the larger of
+        the velocity's and the density's relative change (|rho(p) - rho| / |rho(p)|)."""
         t0 = time.perf_counter()
         eps0 = max(self.prob.rate_scale_per_s, eps_target)
         levels = [eps0]
         while levels[-1] > eps_target * (1 + 1e-9):
             levels.append(max(levels[-1] / eps_step, eps_target))
-        u = p = None
+        u = p = rho = None
         history, ok = [], True
+        if self.prob.compressible:  # start from the densest tow (p -> inf): incompressible
+            rho = np.asarray(self.prob.density(np.full(self.np_, np.inf)), float)
         nu = self.nu
+        comp = self.prob.compressible
+        dens = self.prob.density
         for k, eps in enumerate(levels):
             last = k == len(levels) - 1
             level_tol = tol if last else 10.0 * tol
             mix = _Anderson(anderson, relax)
             for it in range(max_iter if last else min(max_iter, LEVEL_ITER)):
-                un, pn = self.linear_solve(u, p, eps)
+                un, pn = self.linear_solve(u, p, eps, rho)
+                d_rho = 0.0
                 if u is None:
                     change = math.inf
                 else:
@@ -393,8 +427,13 @@ class Solver:
                                  nu, self.prob.velocity_scale_m_per_s)
                     un, pn = x[:nu], x[nu:]
                 u, p = un, pn
+                if comp:
+                    target = np.asarray(dens(np.maximum(p, 0.0)), float) * np.ones(self.np_)
+                    d_rho = float(np.linalg.norm(target - rho) / np.linalg.norm(target))
+                    rho = rho + density_relax * (target - rho)
+                    change = max(change, d_rho)
                 row = {"level": k, "eps_per_s": eps, "iteration": it, "change": change,
-                       "wall_s": time.perf_counter() - t0}
+                       "density_change": d_rho, "wall_s": time.perf_counter() - t0}
                 history.append(row)
                 if log:
                     log(row)
