@@ -388,18 +388,27 @@ def cmd_state(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from plaiting.export.vtkhdf import export_vtkhdf
+    from plaiting.export.vtkhdf import export_vtkhdf, fields_path
 
     open_run(args.run).close()  # whole and readable before the export is started
     out = args.output or os.path.splitext(args.run)[0] + ".vtkhdf"
     check_new_output(out, [args.run], force=True)
     with claim(out):
         check_new_output(out, [args.run], force=args.force)
-        info = export_vtkhdf(args.run, out)
+        if args.fields:
+            check_new_output(fields_path(out), [args.run], force=args.force, flag="--fields")
+        info = export_vtkhdf(args.run, out, fields=args.fields)
     if not args.quiet:
         print(f"{info['n_frames']} frames, {info['n_segment_rows']} segment rows"
               f"{', contact forces' if info['contacts'] else ''} -> {info['path']} "
               f"({info['bytes'] / 1e6:.1f} MB); open it in ParaView (VTKHDF reader)")
+        fl = info.get("fields")
+        if fl and "shape" in fl:
+            print(f"coarse-grained fields, {fl['shape'][1]} x {fl['shape'][0]} nodes (kernel "
+                  f"{fl['kernel_width_m']:g} m, averaged {fl['window_s'][0]:g}-"
+                  f"{fl['window_s'][1]:g} s) -> {fl['path']}; open it beside")
+        elif fl:
+            print(f"no coarse-grained fields: {fl['reason']}")
     return 0
 
 
@@ -470,6 +479,9 @@ and other VTK readers. Block 'tow': one line cell per segment with cell fields s
 laid_time_s, arc_length_m, angle_rad, velocity_m_per_s and, when the run stored contacts
 (outputs.contacts = true), contact_force_N (net) and contact_force_sum_N, and radius_m (the
 capsule radius); point fields laid_time_s and radius_m. Block 'walls': the wall faces, static.
+With --fields, also RUN.fields.vtkhdf: the coarse-grained density and velocity of 'jbox
+analyse --only fields' (Gaussian kernel, averaged over the steady window) as an image on its
+grid, the kernel width and the window as field data; open it beside RUN.vtkhdf.
 Open RUN.vtkhdf in ParaView and colour by a field; the time slider steps through the frames.
 To draw the tow as tubes: Filters > Tube, Scalars radius_m, Vary Radius 'By Absolute Scalar'
 (docs/cli.md, 'Looking at runs')."""
@@ -573,6 +585,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--output", metavar="RUN.vtkhdf",
                    help="file to write (default: the run file's name with .vtkhdf)")
     e.add_argument("--force", action="store_true", help="overwrite an existing output")
+    e.add_argument("--fields", action="store_true", help="add the coarse-grained density and "
+                   "velocity grid (one more pass over the steady window's frames)")
     e.set_defaults(func=cmd_export)
 
     tn = sub.add_parser("tilt-noise", help="noise floor and bias of the bed tilt estimators",

@@ -18,6 +18,22 @@ output is a ``PartitionedDataSetCollection`` (VTKHDF 2.2) with two blocks:
 ``walls``
     PolyData, one polyline cell per wall part (the wall faces of ``/geometry/walls``), cell
     data ``part_index``; static: every step points at the same rows.
+With ``fields=True`` (``jbox export --fields``) a second file beside it, RUN.fields.vtkhdf:
+the DEM's coarse-grained fields of ``jbox analyse --only fields``
+(:mod:`plaiting.analysis.fields`: Gaussian kernel, averaged over the steady window) as
+VTKHDF ImageData on the analyser's node grid, z = 0: ``WholeExtent`` (0, nx - 1, 0, ny - 1,
+0, 0), ``Origin`` the grid's first node, ``Spacing`` (dx, dx, dx). Point data:
+``density_kg_per_m3`` (bulk density, shape (ny, nx), y the slower axis as VTKHDF orders an
+image, no z axis for a flat one) and ``velocity_m_per_s`` ((ny, nx, 3), the mass-weighted
+mean, z = 0, NaN where no tow reached). Field data: the kernel width ``kernel_width_m`` (W),
+its cut ``kernel_cut_m`` (3 W), ``grid_spacing_m``, the averaging window ``window_s`` (first
+and last frame's time), ``n_frames``, ``depth_m`` (c: the grid's mass is c dx^2 times the
+sum of the density) and the analyser's ``mass_error``. One average over the window, so not
+time-dependent: ParaView shows it at every step of the tow's file, opened beside it. A file
+of its own rather than a block of the collection: VTK's reader (9.7) takes a flat ImageData
+block of a time-dependent collection as (ny, nx) at the first step and as (steps, ny, nx)
+at the others, so no one layout reads at every step, and it passes no block's field data
+on. It costs one pass over the window's frames (the analyser's), hence opt-in.
 
 Rows are written frame by frame, so memory stays at one frame whatever the run's length.
 Only h5py and numpy are needed to write; a VTK reader (``vtkHDFReader``, ParaView's VTKHDF
@@ -109,13 +125,77 @@ def _per_segment(values: np.ndarray, ids: np.ndarray) -> np.ndarray:
     return out
 
 
-def export_vtkhdf(run_path: str, out_path: str, *, frames: slice | None = None) -> dict:
+def fields_path(out_path: str) -> str:
+    """Where ``export_vtkhdf(..., fields=True)`` writes the fields: RUN.vtkhdf ->
+    RUN.fields.vtkhdf."""
+    stem, ext = os.path.splitext(out_path)
+    return stem + ".fields" + (ext or ".vtkhdf")
+
+
+def write_fields_vtkhdf(res: dict, depth_m: float, out_path: str) -> dict:
+    """The coarse-grained fields ``res`` (:meth:`FieldAccumulator.result`) as a VTKHDF
+    ImageData file (module docstring), written to ``.partial`` and renamed. Returns the
+    grid's ``shape`` (ny, nx), ``kernel_width_m``, ``window_s`` and ``mass_kg``
+    (c dx^2 times the sum of the density), ``path``, ``bytes``."""
+    xs, ys = np.asarray(res["x_m"], float), np.asarray(res["y_m"], float)
+    rho = np.asarray(res["density_kg_per_m3"], float)  # (ny, nx)
+    vel = np.asarray(res["velocity_m_per_s"], float)  # (ny, nx, 2)
+    ny, nx = rho.shape
+    dx = float(res["grid_spacing_m"])
+    tmp = out_path + ".partial"
+    with h5py.File(tmp, "w") as o:
+        g = o.create_group("VTKHDF", track_order=True)
+        g.attrs["Version"] = np.array(VERSION, dtype=np.int64)
+        _type_attr(g, "ImageData")
+        g.attrs["WholeExtent"] = np.array([0, nx - 1, 0, ny - 1, 0, 0], dtype=np.int64)
+        g.attrs["Origin"] = np.array([xs[0], ys[0], 0.0])
+        g.attrs["Spacing"] = np.array([dx, dx, dx])
+        g.attrs["Direction"] = np.eye(3).ravel()
+        pd = g.create_group("PointData")
+        # a flat image (z extent 0): (ny, nx[, 3]), as VTK's reader takes it
+        pd.create_dataset("density_kg_per_m3", data=rho)
+        v3 = np.zeros((ny, nx, 3))
+        v3[:, :, :2] = vel
+        pd.create_dataset("velocity_m_per_s", data=v3)
+        fd = g.create_group("FieldData")
+        fd.create_dataset("kernel_width_m", data=[float(res["width_m"])])
+        fd.create_dataset("kernel_cut_m", data=[float(res["cut_m"])])
+        fd.create_dataset("grid_spacing_m", data=[dx])
+        fd.create_dataset("window_s", data=np.asarray(res["window_s"], float))
+        fd.create_dataset("n_frames", data=[int(res["n_frames"])])
+        fd.create_dataset("depth_m", data=[float(depth_m)])
+        fd.create_dataset("mass_error", data=[float(res["mass_error"])])
+        g.attrs["kernel"] = str(res["kernel"])
+    os.replace(tmp, out_path)
+    return {"path": out_path, "shape": [ny, nx], "kernel_width_m": float(res["width_m"]),
+            "window_s": [float(t) for t in res["window_s"]],
+            "mass_kg": float(rho.sum() * dx * dx * depth_m),
+            "bytes": os.path.getsize(out_path)}
+
+
+def export_vtkhdf(run_path: str, out_path: str, *, frames: slice | None = None,
+                  fields: bool = False) -> dict:
     """Write run file ``run_path`` as VTKHDF ``out_path`` (written to ``.partial``, renamed).
 
-    ``frames``: which of the run's frames to export (default all). Returns a summary:
-    ``n_frames``, ``n_segment_rows`` (line cells over all frames), ``contacts`` (bool),
-    ``path``, ``bytes``.
+    ``frames``: which of the run's frames to export (default all); ``fields``: write the
+    coarse-grained fields beside it, to :func:`fields_path` (module docstring). Returns a
+    summary: ``n_frames``, ``n_segment_rows`` (line cells over all frames), ``contacts``
+    (bool), ``path``, ``bytes`` and, with ``fields``, ``fields``: the summary of
+    :func:`write_fields_vtkhdf` (the second file's path, grid shape (ny, nx), kernel width,
+    window, mass in kg), or the analyser's reason for having no fields.
     """
+    field_info = None
+    if fields:
+        from plaiting.analysis.process import process_metrics
+        from plaiting.geometry import JBoxGeometry
+
+        with h5py.File(run_path, "r") as f:
+            field_res = process_metrics(f, only={"fields"})["fields"]
+            depth = JBoxGeometry.from_attrs(f["geometry"].attrs).depth_m
+        if field_res.get("density_kg_per_m3") is None:
+            field_info = {"reason": field_res.get("reason", "no fields")}
+        else:
+            field_info = write_fields_vtkhdf(field_res, depth, fields_path(out_path))
     tmp = out_path + ".partial"
     with h5py.File(run_path, "r") as f, h5py.File(tmp, "w") as o:
         fr = f["frames"]
@@ -234,5 +314,8 @@ def export_vtkhdf(run_path: str, out_path: str, *, frames: slice | None = None) 
         wcdo = ws.create_group("CellDataOffsets")
         wcdo.create_dataset("part_index", data=zero)
     os.replace(tmp, out_path)
-    return {"path": out_path, "n_frames": int(n_steps), "n_segment_rows": int(row),
-            "contacts": bool(with_contacts), "bytes": os.path.getsize(out_path)}
+    out = {"path": out_path, "n_frames": int(n_steps), "n_segment_rows": int(row),
+           "contacts": bool(with_contacts), "bytes": os.path.getsize(out_path)}
+    if fields:
+        out["fields"] = field_info
+    return out
