@@ -25,7 +25,10 @@ plus boundary terms:
 Nonlinearity: Picard on the effective viscosity lambda(|D'|, p), the wall friction
 coefficient beta and, compressible, rho(p): each iteration assembles and solves the linear
 saddle-point system with the coefficients of the previous iterate (direct sparse solve,
-SuperLU). Continuation in eps: from eps_0 = the problem's strain-rate scale (nearly
+SuperLU). Compressible, the density is a state of its own at the pressure nodes, started at
+the densest tow and under-relaxed toward rho(p) apart from the velocity (rho(p) of the 1D law
+changes over a few Pa, far less than the pressure of a nearly rigid zone is determined to).
+Continuation in eps: from eps_0 = the problem's strain-rate scale (nearly
 Newtonian, one solve converges) down by EPS_STEP per level to the target eps, each level
 started from the last. Picard rather than Newton because it is robust from any start for the
 regularised Bingham law (each step minimises a convex quadratic), needs no derivative of the
@@ -295,7 +298,10 @@ class Solver:
     def linear_solve(self, u, p, eps, rho_nodes=None, newton_density=None):
         """The next Picard iterate from (u, p) (None: the first, Newtonian at eps).
         rho_nodes (basis_p.N,) kg/m^3: the lagged density at the pressure nodes
-        (compressible); None: rho(p) of this iterate."""
+        (compressible); None: rho(p) of this iterate. newton_density (basis_p.N,) 1/Pa:
+        d ln rho / dp at the nodes, to linearise ln rho(p) about p in the continuity rows
+        (a Newton step in the density; tried on the box and diverging there, docs/continuum.md)
+        instead of lagging it; None: lagged."""
         prob, c, law = self.prob, self.cells, self.prob.law
         if u is None:
             pq = np.zeros(c.dx.shape)
