@@ -146,10 +146,10 @@ def cmd_run(args) -> int:
 
             recorder = make_recorder(args.rerun, model)
         progress = not args.quiet and sys.stderr.isatty()
-        scn = model.scenario
-        log.info(f"run {args.scenario} (seed {scn.run.seed}): {scn.run.sim_time_s:g} s "
+        r = model.run
+        log.info(f"run {args.scenario} (seed {r.seed}): {r.sim_time_s:g} s "
                  f"simulated in {model.n_steps} steps of {model.solver.dt_s * 1e3:g} ms, a "
-                 f"frame every {scn.run.frame_interval_s:g} s -> {args.output}")
+                 f"frame every {r.frame_interval_s:g} s -> {args.output}")
         try:
             res = execute(model, args.output, progress=progress, recorder=recorder,
                           status_every_s=args.status_every)

@@ -40,7 +40,7 @@ class SceneRecorder:
             walls,
             self.segment_length_m,
             self.thickness_m,
-            laid_time_span_s=float(model.scenario.run.sim_time_s),
+            laid_time_span_s=model.run.sim_time_s,
             layer_period_s=layer,
         )
         self._overlays = None

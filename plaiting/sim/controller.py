@@ -76,7 +76,7 @@ class TiltController:
 
 
 def make_controller(section, base_speed_m_per_s: float, seed: int) -> TiltController:
-    """From a validated ``[controller]`` section (plaiting.scenario.ControllerDef)."""
+    """From the compiled tilt feedback (:class:`plaiting.sim.model.TiltFeedbackModel`)."""
     law = PILaw(section.kp_per_deg, section.ki_per_deg_s, section.min_ratio,
                   section.max_ratio)
     return TiltController(law, base_speed_m_per_s, section.sample_period_s, section.noise_deg,

@@ -72,7 +72,7 @@ class LevelController:
 
 
 def make_level_controller(section, feed_speed_m_per_s: float, width_m: float) -> LevelController:
-    """From a validated ``[level_control]`` section (plaiting.scenario.LevelControlDef)."""
+    """From the compiled level control (:class:`plaiting.sim.model.LevelModel`)."""
     law = PILaw(section.kp, section.ki_per_s, section.min_ratio, section.max_ratio)
     return LevelController(law, feed_speed_m_per_s, width_m, section.target_height_m,
                            section.fill_ratio, section.sample_period_s)

@@ -40,6 +40,74 @@ class PullerModel:
 
 
 @dataclass(frozen=True)
+class RunModel:
+    """The run's own settings (``[run]``, ``[outputs]``): seed, length, writing cadence."""
+
+    seed: int
+    sim_time_s: float  # simulated time of this run (s), from its start (or its state's time)
+    frame_interval_s: float
+    checkpoint_interval_s: float  # 0 = none
+    start_state: str | None  # a shipped state's name or a .jbxstate path
+    keep_states: bool
+    contacts: bool  # write per-frame contacts
+
+
+@dataclass(frozen=True)
+class LevelModel:
+    """Level control (:mod:`plaiting.sim.level`): PI gains per duct width of level error, the
+    bed height to hold (m above the bend centre), V / U while filling, the sensor period (s)."""
+
+    kp: float
+    ki_per_s: float
+    min_ratio: float
+    max_ratio: float
+    target_height_m: float
+    fill_ratio: float
+    sample_period_s: float
+
+
+@dataclass(frozen=True)
+class TiltFeedbackModel:
+    """Tilt feedback (:mod:`plaiting.sim.controller`): PI gains per degree of tilt error, the
+    speed ratio's limits, the sensor period (s), noise (deg) and setpoint (deg)."""
+
+    kp_per_deg: float
+    ki_per_deg_s: float
+    min_ratio: float
+    max_ratio: float
+    sample_period_s: float
+    noise_deg: float
+    setpoint_deg: float
+
+
+def _fields_of(cls, section) -> dict:
+    """The values of a scenario section that a compiled definition of the same names keeps."""
+    return {f: getattr(section, f) for f in cls.__dataclass_fields__}
+
+
+def run_model(scn: ScenarioDef) -> RunModel:
+    r = scn.run
+    return RunModel(seed=int(r.seed), sim_time_s=float(r.sim_time_s),
+                    frame_interval_s=float(r.frame_interval_s),
+                    checkpoint_interval_s=float(r.checkpoint_interval_s),
+                    start_state=r.start_state or None, keep_states=bool(r.keep_states),
+                    contacts=bool(scn.outputs.contacts))
+
+
+def level_model(scn: ScenarioDef) -> LevelModel | None:
+    """Level control as compiled: None when the section is absent or disabled."""
+    lc = scn.level_control
+    return LevelModel(**_fields_of(LevelModel, lc)) if lc is not None and lc.enabled else None
+
+
+def tilt_feedback_model(scn: ScenarioDef) -> TiltFeedbackModel | None:
+    """Tilt feedback as compiled: None when the section is absent or disabled."""
+    c = scn.controller
+    return (TiltFeedbackModel(**_fields_of(TiltFeedbackModel, c))
+            if c is not None and c.enabled else None)
+
+
+@dataclass(frozen=True)
 class PlasticDef:
     """Plastic set of the tow's hinges (docs/tow.md): yield torques (N m, inf = never) and the
     rate law's relaxation time (s, 0 = return map)."""
@@ -56,9 +124,13 @@ class PlasticDef:
 
 @dataclass(frozen=True)
 class Model:
-    """Everything a J-box run needs, derived once from a ScenarioDef."""
+    """Everything a J-box run needs, derived once from a ScenarioDef.
+
+    ``scenario`` is kept for what the run stores (its text, digest and provenance); nothing
+    that steps the run reads it: every setting a run uses is one of the fields below."""
 
     scenario: ScenarioDef
+    run: RunModel
     geometry: JBoxGeometry | None
     chain: ChainDef | None
     crimp: Crimp | CreaseCrimp | None
@@ -74,6 +146,25 @@ class Model:
     feed_steps: int
     plastic: PlasticDef | None = None
     web: WebLaw | None = None  # the compressible web (tow.web = "compressible")
+    level: LevelModel | None = None  # level control, when on
+    tilt_feedback: TiltFeedbackModel | None = None  # tilt feedback, when on
+    tow_model: str = ""  # the tow's model name ([tow] model), for the run file
+    crimp_stiffness_N_m_per_rad: float = 0.0  # the crimp's joint stiffness, for the run file
+
+    def __setstate__(self, state: dict) -> None:
+        """A model pickled before a field existed (a checkpoint or shipped state) gets it
+        compiled from its own scenario, as this version would have."""
+        scn = state["scenario"]
+        missing = {"run": lambda: run_model(scn), "level": lambda: level_model(scn),
+                   "tilt_feedback": lambda: tilt_feedback_model(scn),
+                   "tow_model": lambda: _tow_model_name(scn),
+                   "crimp_stiffness_N_m_per_rad": lambda: _crimp_stiffness(
+                       scn, state["chain"])}
+        for name, make in missing.items():
+            if name not in state:
+                state[name] = make()
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
 
 
 def _max_speed(scn: ScenarioDef) -> float:
@@ -192,6 +283,17 @@ def _chain(scn: ScenarioDef) -> ChainDef:
     return tow_chain(t, f_tow)
 
 
+def _tow_model_name(scn: ScenarioDef) -> str:
+    return scn.tow.model if scn.tow is not None else ""
+
+
+def _crimp_stiffness(scn: ScenarioDef, chain: ChainDef | None) -> float:
+    """The crimp's joint stiffness (N m/rad): the tow's own value, else the chain's."""
+    if scn.tow is not None and scn.tow.crimp_stiffness_N_m_per_rad is not None:
+        return float(scn.tow.crimp_stiffness_N_m_per_rad)
+    return float(chain.joint_stiffness_N_m_per_rad) if chain is not None else 0.0
+
+
 def _hash_cells(geometry: JBoxGeometry | None, scn: ScenarioDef) -> int:
     """Spatial-hash cell count: about 10 per shape the box can hold packed (pymunk advice)."""
     if geometry is None or scn.tow is None:
@@ -304,6 +406,11 @@ def compile_model(scn: ScenarioDef) -> Model:
     feed_time = run.feed_time_s if run.feed_time_s is not None else run.sim_time_s
     return Model(
         scenario=scn,
+        run=run_model(scn),
+        level=level_model(scn),
+        tilt_feedback=tilt_feedback_model(scn),
+        tow_model=_tow_model_name(scn),
+        crimp_stiffness_N_m_per_rad=_crimp_stiffness(scn, chain),
         geometry=geometry,
         chain=chain,
         crimp=crimp,

@@ -148,14 +148,13 @@ def open_run(model: Model, out_path: str, scene: Scene | None = None):
     """The scene of a new run of ``model`` and its run file (``out_path.partial``, under the
     caller's writer lock): built empty, or from ``run.start_state`` (its run length then
     counted from the state's time). Returns ``(writer, scene, start_step, model)``."""
-    scn = model.scenario
     start_step, run_attrs = 0, {}
-    if scene is None and scn.run.start_state:
+    if scene is None and model.run.start_state:
         # a packed start: the state's scene with this model's definitions (plaiting.sim.state)
-        path = state.resolve(scn.run.start_state)
+        path = state.resolve(model.run.start_state)
         scene, start_step, head = state.load_scene(path, model, versions())
         model = scene.model  # its run length counted from the state's time
-        run_attrs = {"start_state": scn.run.start_state, "start_time_s": head["time_s"],
+        run_attrs = {"start_state": model.run.start_state, "start_time_s": head["time_s"],
                      "start_step": start_step, "start_state_sha256": state.file_sha256(path),
                      "start_state_seed": head["seed"]}
     scene = scene if scene is not None else build_scene(model)
@@ -166,8 +165,8 @@ def open_run(model: Model, out_path: str, scene: Scene | None = None):
     _room_to_start(out_path, False)
     writer = RunFileWriter(
         out_path,
-        scenario_toml=to_toml(scn),
-        seed=scn.run.seed,
+        scenario_toml=to_toml(model.scenario),
+        seed=model.run.seed,
         versions=versions(),
         geometry_attrs=model.geometry.attrs() if model.geometry else {},
         walls=walls,
@@ -177,17 +176,15 @@ def open_run(model: Model, out_path: str, scene: Scene | None = None):
             "segment_mass_kg": chain.segment_mass_kg,
             "linear_density_kg_per_m": chain.linear_density_kg_per_m,
             "bending_stiffness": chain.bending_stiffness_N_m2,
-            "tow_model": scn.tow.model,
-            "crimp_stiffness_N_m_per_rad": (scn.tow.crimp_stiffness_N_m_per_rad
-                                            if scn.tow.crimp_stiffness_N_m_per_rad is not None
-                                            else chain.joint_stiffness_N_m_per_rad),
+            "tow_model": model.tow_model,
+            "crimp_stiffness_N_m_per_rad": model.crimp_stiffness_N_m_per_rad,
             **_web_attrs(model),
         },
-        with_contacts=scn.outputs.contacts,
+        with_contacts=model.run.contacts,
         with_thickness=model.web is not None,
         series_names=SERIES_NAMES,
         # resumed equals unbroken only at the same interval (see plaiting.sim.checkpoint)
-        run_attrs={"checkpoint_interval_s": float(scn.run.checkpoint_interval_s),
+        run_attrs={"checkpoint_interval_s": model.run.checkpoint_interval_s,
                    **run_attrs},
     )
     return writer, scene, start_step, model
@@ -344,7 +341,7 @@ def _checkpoints(lp: _LoopState, step: int) -> None:
         run_file=lp.writer.f)
     lp.scene, lp.guards = ck.scene, ck.guards
     refreeze()  # the old scene's objects freed, the restored copy's out of the collector's walk
-    if lp.scene.model.scenario.run.keep_states:
+    if lp.scene.model.run.keep_states:
         _keep_state(lp.writer, step * lp.dt)
 
 
@@ -388,7 +385,6 @@ def make_loop_state(scene: Scene, writer: RunFileWriter, guards: GuardState, sta
     """The loop's shared state for stepping ``scene`` from ``start_step`` (its triggers start
     after that step, so a resumed or forked run fires where the unbroken one does)."""
     model = scene.model
-    scn = model.scenario
     dt = model.solver.dt_s
     n_steps = model.n_steps
     return _LoopState(
@@ -401,9 +397,9 @@ def make_loop_state(scene: Scene, writer: RunFileWriter, guards: GuardState, sta
         tilt_due=(AfterPeriod(scene.controller.sample_period_s, dt,
                               scene.controller.next_sample_s)
                   if scene.controller is not None else None),
-        frame_due=EveryInterval(scn.run.frame_interval_s, dt, n_steps, start_step),
-        ckpt_due=(EveryInterval(scn.run.checkpoint_interval_s, dt, -1, start_step)
-                  if scn.run.checkpoint_interval_s > 0 else None),
+        frame_due=EveryInterval(model.run.frame_interval_s, dt, n_steps, start_step),
+        ckpt_due=(EveryInterval(model.run.checkpoint_interval_s, dt, -1, start_step)
+                  if model.run.checkpoint_interval_s > 0 else None),
         wall_before_s=wall_before_s, t_wall0=time.perf_counter())
 
 
@@ -553,7 +549,7 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
     ell = m.chain.segment_length_m
     t = step * m.solver.dt_s
     contacts = None
-    if m.scenario.outputs.contacts:
+    if m.run.contacts:
         contacts = {k: con[k] for k in ("a", "b", "point_m", "normal", "force_N")}
     tow = _tow_arrays(scene)
     ensure_free(os.path.dirname(os.path.abspath(writer.tmp_path)), writer.bytes_bound(

@@ -39,7 +39,6 @@ LAYOUT_BYTES = 1 << 20
 
 def estimate_bytes(model: Model, start_step: int = 0) -> int:
     """Estimated size of ``model``'s run file (bytes) written from ``start_step`` on."""
-    scn = model.scenario
     dt = model.solver.dt_s
     ell = model.chain.segment_length_m
     n_steps = max(model.n_steps - start_step, 0)
@@ -47,7 +46,7 @@ def estimate_bytes(model: Model, start_step: int = 0) -> int:
     cap = math.inf
     if model.geometry is not None:
         cap = model.geometry.area_m2() / (ell * 2 * model.chain.radius_m)
-    interval = max(scn.run.frame_interval_s, dt)
+    interval = max(model.run.frame_interval_s, dt)
     t0, t1 = start_step * dt, model.n_steps * dt
     n_frames = max(int(math.floor((t1 - t0) / interval + 1e-9)), 1)
     # the rows: segments in the world at each frame time, summed in closed form over frames
@@ -61,7 +60,7 @@ def estimate_bytes(model: Model, start_step: int = 0) -> int:
     if k_top > 0:
         rows += per_s * (k_top * t0 + interval * k_top * (k_top + 1) / 2)
     rows += (n_frames - k_top) * n_top
-    row_bytes = ROW_BYTES + (CONTACTS_PER_SEGMENT * CONTACT_BYTES if scn.outputs.contacts
+    row_bytes = ROW_BYTES + (CONTACTS_PER_SEGMENT * CONTACT_BYTES if model.run.contacts
                              else 0)
     return int(LAYOUT_BYTES + rows * row_bytes + n_frames * FRAME_BYTES
                + n_steps * SERIES_BYTES + min(fed_max, 1e15) * TOW_BYTES)
@@ -74,11 +73,10 @@ def check_fits(model: Model, out_path: str, where: str, start_step: int = 0) -> 
     folder = os.path.dirname(os.path.abspath(out_path))
     free = free_bytes(folder)
     if need > free:
-        scn = model.scenario
         raise InputError(
             f"the run file would not fit: about {_size(need)} estimated, {_size(free)} free "
             f"in {folder}", where,
-            f"store fewer frames (run.frame_interval_s = {scn.run.frame_interval_s:g} s now), "
+            f"store fewer frames (run.frame_interval_s = {model.run.frame_interval_s:g} s now), "
             "simulate less (run.sim_time_s), or free some space")
     return need
 

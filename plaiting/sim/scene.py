@@ -103,7 +103,7 @@ def build_scene(model: Model) -> Scene:
             model.feed_speed_m_per_s,
             (0.0, -1.0),
             model.crimp,
-            np.random.default_rng([model.scenario.run.seed, 1]),
+            np.random.default_rng([model.run.seed, 1]),
             lateral_jitter_m_per_s=model.jitter_m_per_s,
             on_release=record.on_release,
         )
@@ -122,14 +122,13 @@ def build_scene(model: Model) -> Scene:
             land_speed_m_per_s=p.land_speed_m_per_s,
         )
     level = None
-    lc = model.scenario.level_control
-    if lc is not None and lc.enabled and puller is not None:
-        level = make_level_controller(lc, model.feed_speed_m_per_s, g.width_m)
+    if model.level is not None and puller is not None:
+        level = make_level_controller(model.level, model.feed_speed_m_per_s, g.width_m)
         puller.speed = level.speed_m_per_s
     controller = None
-    c = model.scenario.controller
-    if c is not None and c.enabled and puller is not None:
-        controller = make_controller(c, model.puller.speed_m_per_s, model.scenario.run.seed)
+    if model.tilt_feedback is not None and puller is not None:
+        controller = make_controller(model.tilt_feedback, model.puller.speed_m_per_s,
+                                     model.run.seed)
     hinges = None
     if model.plastic is not None and model.chain is not None:
         hinges = model.plastic.state(model.crimp, model.chain)

@@ -106,7 +106,7 @@ def write(out_path: str, ckpt_blob: bytes, scenario_toml: str, *, made_by: str =
         "time_s": ck.step * model.solver.dt_s,
         "step": ck.step,
         "dt_s": model.solver.dt_s,
-        "seed": int(model.scenario.run.seed),
+        "seed": model.run.seed,
         "segments": int(scene.world.n_segments()),
         "jbox": tables.get("jbox", {}),
         "tow": tables.get("tow", {}),
@@ -231,7 +231,7 @@ def load_scene(path: str, model, current_versions: dict):
     # the tow laid so far keeps its crimp (its phase came from the state's seed)
     model = replace(model, arm=arm, crimp=old.crimp, n_steps=k0 + model.n_steps,
                     feed_steps=k0 + model.feed_steps)
-    scene = _apply(ck.scene, model, k0, same_seed=int(head["seed"]) == model.scenario.run.seed)
+    scene = _apply(ck.scene, model, k0, same_seed=int(head["seed"]) == model.run.seed)
     return scene, k0, head
 
 
@@ -241,7 +241,7 @@ def _apply(scene, model, k0: int, same_seed: bool):
     from plaiting.sim.level import make_level_controller
 
     t0 = k0 * model.solver.dt_s
-    seed = model.scenario.run.seed
+    seed = model.run.seed
     scene.model = model
     scene.world.set_solver(model.solver)
     f = scene.feeder
@@ -256,9 +256,9 @@ def _apply(scene, model, k0: int, same_seed: bool):
         p.max_force, p.min_segments, p.land_speed = (pm.max_force_N, pm.min_segments,
                                                      pm.land_speed_m_per_s)
         p.start_height = pm.start_height_m
-        lc = model.scenario.level_control
-        if lc is not None and lc.enabled:
-            level = make_level_controller(lc, model.feed_speed_m_per_s, model.geometry.width_m)
+        if model.level is not None:
+            level = make_level_controller(model.level, model.feed_speed_m_per_s,
+                                          model.geometry.width_m)
             old = scene.level
             if old is not None:  # the controller's state: its integral, fill, next reading
                 level.law.integral, level.law.ratio = old.law.integral, old.law.ratio
@@ -266,9 +266,8 @@ def _apply(scene, model, k0: int, same_seed: bool):
                 level.next_sample_s = old.next_sample_s
             else:
                 level.next_sample_s = t0
-        c = model.scenario.controller
-        if c is not None and c.enabled:
-            tilt = make_controller(c, pm.speed_m_per_s, seed)
+        if model.tilt_feedback is not None:
+            tilt = make_controller(model.tilt_feedback, pm.speed_m_per_s, seed)
             old = scene.controller
             if old is not None:
                 tilt.law.integral, tilt.law.ratio = old.law.integral, old.law.ratio
@@ -289,7 +288,7 @@ def _apply(scene, model, k0: int, same_seed: bool):
 def check_start(model, current_versions: dict) -> str | None:
     """Before a run touches its output: the start state of ``model`` exists, is whole and
     fits this box, tow and installation (InputError otherwise); returns its path."""
-    value = model.scenario.run.start_state
+    value = model.run.start_state
     if not value:
         return None
     path = resolve(value)

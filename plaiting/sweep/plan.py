@@ -292,7 +292,7 @@ def start_state_digest(model) -> str:
     """SHA-256 of the packed state a run of ``model`` starts from ('' when it starts empty):
     the scenario names the state, this says which bytes (a state rewritten under the same
     name is another start). Read once per file and change."""
-    name = getattr(model.scenario.run, "start_state", None)
+    name = model.run.start_state
     if not name:
         return ""
     from plaiting.sim.state import resolve
