@@ -198,7 +198,7 @@ class LevelControlDef(_Section):
     sample_period_s: float = Field(0.5, gt=0, le=60.0, description="level sensor period")
 
 
-class ControllerDef(_Section):
+class TiltFeedbackDef(_Section):
     """Variant: tilt feedback on pull-off. A sensor samples the bed tilt (as an ultrasonic
     sensor would: its own period, Gaussian noise) and the nip speed is trimmed to
     V = V0 clip(1 + kp e + ki integral(e), min_ratio, max_ratio), e = tilt - setpoint."""
@@ -350,7 +350,7 @@ class ScenarioDef(_Section):
     tow: TowDef | None = None
     emitter: EmitterDef | None = None
     puller: PullerDef | None = None
-    controller: ControllerDef | None = None
+    tilt_feedback: TiltFeedbackDef | None = None
     model1d: Model1DDef | None = None
     continuum: ContinuumDef | None = None
     level_control: LevelControlDef | None = None
@@ -360,6 +360,23 @@ class ScenarioDef(_Section):
     # validation scenes (plaiting.validation) keep their own sections as plain tables: the
     # registered CASE_SECTIONS, stored as extra fields (see case_section)
     model_config = ConfigDict(extra="allow", frozen=True)
+
+    def __setstate__(self, state: dict) -> None:
+        """A scenario pickled under an old section name (:data:`RENAMED_SECTIONS`: a
+        checkpoint's or packed state's) loads under the new one."""
+        fields = dict(state.get("__dict__", {}))
+        if any(old in fields for old in RENAMED_SECTIONS):
+            for old, new in RENAMED_SECTIONS.items():
+                if old in fields:
+                    fields.setdefault(new, fields.pop(old))
+            # in the schema's order, as a scenario validated now holds them (its TOML too)
+            order = list(type(self).model_fields)
+            state = {**state, "__dict__": {k: fields[k] for k in sorted(
+                fields, key=lambda k: order.index(k) if k in order else len(order))}}
+            if "__pydantic_fields_set__" in state:
+                state["__pydantic_fields_set__"] = {
+                    RENAMED_SECTIONS.get(k, k) for k in state["__pydantic_fields_set__"]}
+        super().__setstate__(state)
 
     def case_section(self, name: str) -> dict[str, Any] | None:
         """The free-form table ``[name]`` of a validation scene, or None when absent."""
@@ -371,8 +388,9 @@ class ScenarioDef(_Section):
         t, j = self.tow, self.jbox
         if self.emitter is not None and (t is None):
             raise ValueError("tow|an [emitter] needs a [tow] section|add a [tow] section")
-        if self.controller is not None and self.puller is None:
-            raise ValueError("controller|a [controller] trims the puller|add a [puller] section")
+        if self.tilt_feedback is not None and self.puller is None:
+            raise ValueError("tilt_feedback|[tilt_feedback] trims the puller|add a [puller] "
+                             "section")
         if self.level_control is not None and (self.puller is None or self.emitter is None):
             raise ValueError("level_control|level control trims the puller against the feed "
                              "speed|add [puller] and [emitter] sections")
@@ -455,8 +473,9 @@ class ScenarioDef(_Section):
                                                          r.frame_interval_s)]
         if r.checkpoint_interval_s > 0:
             intervals.append(("run.checkpoint_interval_s", r.checkpoint_interval_s))
-        if self.controller is not None:
-            intervals.append(("controller.sample_period_s", self.controller.sample_period_s))
+        if self.tilt_feedback is not None:
+            intervals.append(("tilt_feedback.sample_period_s",
+                              self.tilt_feedback.sample_period_s))
         if self.level_control is not None:
             intervals.append(("level_control.sample_period_s",
                               self.level_control.sample_period_s))
@@ -474,7 +493,7 @@ SECTIONS: dict[str, type[_Section]] = {
     "tow": TowDef,
     "emitter": EmitterDef,
     "puller": PullerDef,
-    "controller": ControllerDef,
+    "tilt_feedback": TiltFeedbackDef,
     "model1d": Model1DDef,
     "continuum": ContinuumDef,
     "level_control": LevelControlDef,
@@ -518,6 +537,10 @@ def apply_overrides(raw: dict, overrides: list[str], where: str = "--set") -> di
         key, value = item.split("=", 1)
         section, name = key.strip().split(".", 1)
         valid = _known_sections()
+        if section in RENAMED_SECTIONS:
+            new = RENAMED_SECTIONS[section]
+            raise InputError(f"section {section} is now {new}", f"{where} {clip(item)}",
+                             f"write {new}.{name.strip()}")
         if section not in valid:
             raise InputError(f"unknown section {clip(section)}", f"{where} {clip(item)}",
                              nearest(section[:100], valid))
@@ -565,10 +588,31 @@ def _keyed(exc: InputError, key: str) -> InputError:
     return exc
 
 
+RENAMED_SECTIONS = {"controller": "tilt_feedback"}
+"""Sections renamed since scenarios were first stored: old name -> new. A scenario file with
+an old name is refused with the new one; a stored scenario (a run file's, a state's, a ledger
+entry's) is read with its sections renamed (:func:`stored_scenario_tables`)."""
+
+
+def renamed_sections(tables: dict) -> dict:
+    """``tables`` with every old section name (:data:`RENAMED_SECTIONS`) under its new one."""
+    return {RENAMED_SECTIONS.get(k, k) if k not in SECTIONS else k: v for k, v in tables.items()}
+
+
+def stored_scenario_tables(text: str) -> dict:
+    """The tables of a stored scenario's TOML text, old section names renamed; raises
+    tomllib.TOMLDecodeError on text that is not TOML."""
+    return renamed_sections(tomllib.loads(text))
+
+
 def validate(raw: dict, where: str) -> ScenarioDef:
     for key, value in raw.items():
         if key in SECTIONS:
             continue
+        if key in RENAMED_SECTIONS:
+            raise _keyed(InputError(f"section [{key}] is now [{RENAMED_SECTIONS[key]}]", where,
+                                    f"rename the section (and any --set {key}.KEY) to "
+                                    f"{RENAMED_SECTIONS[key]}"), f"{key}.")
         if key not in CASE_SECTIONS:
             raise InputError(f"unknown key {clip(key)}", where,
                              nearest(str(key)[:100], _known_sections()))
@@ -663,7 +707,11 @@ def load(path: str | Path, overrides: list[str] | None = None) -> ScenarioDef:
 
 def _override_of(key: str | None, overrides: list[str]) -> str | None:
     """The last override that set ``key`` (``section.name``), or None."""
-    hits = [o for o in overrides if key and "=" in o and o.split("=", 1)[0].strip() == key]
+    def names(o: str) -> bool:  # "section." (a key ending in a dot) names a whole section
+        name = o.split("=", 1)[0].strip()
+        return name == key or (key.endswith(".") and name.startswith(key))
+
+    hits = [o for o in overrides if key and "=" in o and names(o)]
     return hits[-1] if hits else None
 
 
@@ -679,7 +727,7 @@ def stored_tables(attrs: Mapping) -> dict:
     file stores none or its text is not TOML. Validate with :func:`validate` where the
     compiled definitions are needed."""
     try:
-        return tomllib.loads(stored_text(attrs))
+        return stored_scenario_tables(stored_text(attrs))
     except tomllib.TOMLDecodeError:
         return {}
 
@@ -713,7 +761,7 @@ def scenario_difference(text_a: str, text_b: str) -> str | None:
     text lacks taken at their defaults (:func:`first_difference`); None when they are the
     same scenario (one may be written by a version that knew more keys)."""
     try:
-        a, b = tomllib.loads(text_a), tomllib.loads(text_b)
+        a, b = stored_scenario_tables(text_a), stored_scenario_tables(text_b)
     except tomllib.TOMLDecodeError:
         return "(scenario text)"
     for sec in sorted(set(a) | set(b)):

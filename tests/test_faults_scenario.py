@@ -41,7 +41,7 @@ SETS = [
     # hangs before: a trigger counted one interval at a time
     (["run.frame_interval_s=1e-12"], "run.frame_interval_s"),
     (["run.checkpoint_interval_s=1e-12"], "run.checkpoint_interval_s"),
-    (["controller.sample_period_s=1e-9"], "controller.sample_period_s"),
+    (["tilt_feedback.sample_period_s=1e-9"], "tilt_feedback.sample_period_s"),
     # tracebacks before
     (["run.feed_time_s=inf"], "run.feed_time_s"),
     (["run.seed=99999999999999999999"], "run.seed"),
@@ -68,7 +68,7 @@ SETS = [
 
 @pytest.mark.parametrize("sets,expect", SETS, ids=[s[0][0][:40] for s in SETS])
 def test_bad_value_is_one_short_line(small_scenario, tmp_path, capsys, sets, expect):
-    extra = ["[controller]\n"] if sets[0].startswith("controller") else []
+    extra = ["[tilt_feedback]\n"] if sets[0].startswith("tilt_feedback") else []
     if extra:
         small_scenario.write_text(SMALL + "\n" + "".join(extra))
     argv = ["run", str(small_scenario), "-o", str(tmp_path / "r.h5"), "--quiet"]

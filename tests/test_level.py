@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from plaiting.sim.controller import PILaw
 from plaiting.sim.level import LevelController
+from plaiting.sim.pi_law import PILaw
 
 U, W = 0.5, 0.15
 

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from plaiting.scenario import load
-from plaiting.sim.controller import PILaw, TiltController
 from plaiting.sim.emitter import ArmPath
 from plaiting.sim.model import compile_model
+from plaiting.sim.pi_law import PILaw
+from plaiting.sim.tilt_feedback import TiltController
 
 
 def _path(arm: ArmPath, t_end: float, n: int = 200001):
@@ -52,7 +53,7 @@ def test_arm_speed_ratio_sets_the_period(small_scenario):
     assert math.isclose(m.arm.tip_speed_m_per_s, 0.5 * m.feed_speed_m_per_s, rel_tol=1e-12)
     m0 = compile_model(load(small_scenario))
     assert m0.arm.inner_dwell == 0 and m0.arm.modulation_amplitude_m == 0
-    assert m0.scenario.controller is None
+    assert m0.scenario.tilt_feedback is None
 
 
 def test_law_proportional_response_and_limits():
@@ -93,7 +94,7 @@ def test_controller_samples_on_its_period_with_noise():
 def test_controller_actions_are_recorded_in_the_run_file(small_scenario, tmp_path):
     from plaiting.sim.run_loop import execute
 
-    scn = load(small_scenario, ["controller.sample_period_s=0.2", "run.sim_time_s=1.0"])
+    scn = load(small_scenario, ["tilt_feedback.sample_period_s=0.2", "run.sim_time_s=1.0"])
     out = tmp_path / "c.h5"
     execute(compile_model(scn), str(out))
     with h5py.File(out) as f:
@@ -106,7 +107,7 @@ def test_controller_actions_are_recorded_in_the_run_file(small_scenario, tmp_pat
 
 
 @pytest.mark.parametrize("key", ["emitter.inner_dwell_fraction=0.9",
-                                 "emitter.arm_speed_ratio=1.5", "controller.min_ratio=0"])
+                                 "emitter.arm_speed_ratio=1.5", "tilt_feedback.min_ratio=0"])
 def test_variant_ranges_are_validated(small_scenario, key):
     from plaiting.errors import InputError
 

@@ -5,7 +5,7 @@
 - :mod:`~plaiting.sim.scene`: the mutable state built from a model (the world, feeder, puller,
   controllers, tow records);
 - :mod:`~plaiting.sim.emitter`, :mod:`~plaiting.sim.puller`, :mod:`~plaiting.sim.level`,
-  :mod:`~plaiting.sim.controller`: the plaiting arm, the nip, level control and tilt feedback;
+  :mod:`~plaiting.sim.tilt_feedback`: the plaiting arm, the nip, level control and tilt feedback;
 - :mod:`~plaiting.sim.run_loop`: the one loop every run goes through (stages feed, control,
   pull, step, energy, guards, series, frames, checkpoints), with
   :mod:`~plaiting.sim.checkpoint` (resume) and :mod:`~plaiting.sim.state` (packed states,

@@ -104,6 +104,8 @@ MOVED = {f"plaiting.{m}": f"plaiting.sim.{m}" for m in (
     "emitter", "puller", "controller", "level", "model", "scene", "checkpoint", "state",
     "run_loop", "simulation", "run_size")}
 MOVED["dem.io.space"] = "dem.io.diskspace"
+# the tilt feedback's module was named for a controller (its PILaw is still found there)
+MOVED["plaiting.controller"] = MOVED["plaiting.sim.controller"] = "plaiting.sim.tilt_feedback"
 
 
 class _Unpickler(pickle.Unpickler):

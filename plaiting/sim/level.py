@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from plaiting.sim.controller import PILaw
+from plaiting.sim.pi_law import PILaw
 
 
 @dataclass

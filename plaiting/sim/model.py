@@ -68,7 +68,7 @@ class LevelModel:
 
 @dataclass(frozen=True)
 class TiltFeedbackModel:
-    """Tilt feedback (:mod:`plaiting.sim.controller`): PI gains per degree of tilt error, the
+    """Tilt feedback (:mod:`plaiting.sim.tilt_feedback`): PI gains per degree of tilt error, the
     speed ratio's limits, the sensor period (s), noise (deg) and setpoint (deg)."""
 
     kp_per_deg: float
@@ -102,7 +102,7 @@ def level_model(scn: ScenarioDef) -> LevelModel | None:
 
 def tilt_feedback_model(scn: ScenarioDef) -> TiltFeedbackModel | None:
     """Tilt feedback as compiled: None when the section is absent or disabled."""
-    c = scn.controller
+    c = scn.tilt_feedback
     return (TiltFeedbackModel(**_fields_of(TiltFeedbackModel, c))
             if c is not None and c.enabled else None)
 

@@ -18,10 +18,10 @@ from dem.web import WebState
 from dem.world import World
 from plaiting.geometry import WALL_PARTS
 from plaiting.scenario import NO_TOW_THICKNESS_M
-from plaiting.sim.controller import TiltController, make_controller
 from plaiting.sim.level import LevelController, make_level_controller
 from plaiting.sim.model import Model
 from plaiting.sim.puller import Puller
+from plaiting.sim.tilt_feedback import TiltController, make_controller
 
 
 @dataclass

@@ -237,8 +237,8 @@ def load_scene(path: str, model, current_versions: dict):
 
 def _apply(scene, model, k0: int, same_seed: bool):
     """Give the state's scene the new model's definitions, keeping its state."""
-    from plaiting.sim.controller import make_controller
     from plaiting.sim.level import make_level_controller
+    from plaiting.sim.tilt_feedback import make_controller
 
     t0 = k0 * model.solver.dt_s
     seed = model.run.seed

@@ -60,7 +60,7 @@ speed_m_per_min = 30.0
 target_height_m = 0.02
 sample_period_s = 0.05
 
-[controller]
+[tilt_feedback]
 sample_period_s = 0.05
 ki_per_deg_s = 0.01
 

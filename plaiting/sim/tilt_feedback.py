@@ -9,43 +9,18 @@ uses, :func:`plaiting.analysis.bed_tilt.bed_tilt_frame`) plus Gaussian noise of
 
 and the integral stops growing while the output is saturated (anti-windup). With no bed to
 read (NaN tilt) the speed is held. Every sample is kept (time, measured tilt, speed ratio)
-for the run file's ``/controller`` group. The law itself (:class:`PILaw`, shared with level
-control) is a pure object over numbers, tested on synthetic tilt signals.
+for the run file's ``/controller`` group (the name files have always used). The law itself
+(:class:`plaiting.sim.pi_law.PILaw`, shared with level control) is a pure object over numbers,
+tested on synthetic tilt signals.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-
-@dataclass
-class PILaw:
-    """PI law with anti-windup on an error signal; ``step(e, dt) -> ratio`` of a speed.
-
-    ``ratio = clip(1 + kp e + ki_per_s I, min_ratio, max_ratio)`` with ``I`` the sum of
-    ``e dt``; the gains carry the error's unit (tilt: per degree; level: per duct width).
-    The integral stops growing while the output is saturated; NaN (no reading) holds."""
-
-    kp: float
-    ki_per_s: float
-    min_ratio: float
-    max_ratio: float
-    integral: float = 0.0
-    ratio: float = 1.0
-
-    def step(self, error: float, dt_s: float) -> float:
-        if not math.isfinite(error):
-            return self.ratio  # no reading: hold
-        trial = self.integral + error * dt_s
-        raw = 1.0 + self.kp * error + self.ki_per_s * trial
-        ratio = min(max(raw, self.min_ratio), self.max_ratio)
-        if ratio == raw:  # integrate only while not saturated
-            self.integral = trial
-        self.ratio = ratio
-        return ratio
+from plaiting.sim.pi_law import PILaw
 
 
 @dataclass
