@@ -11,9 +11,11 @@ trajectory fingerprint), the tilt statistics at the default threshold (``tilt.*`
 from __future__ import annotations
 
 import csv
+import io
 import math
-import os
 from pathlib import Path
+
+from dem.io.atomic import write_bytes_atomic
 
 SUMMARY_CSV = "summary.csv"
 SUMMARY_PARQUET = "summary.parquet"
@@ -59,19 +61,19 @@ def _csv_value(v) -> str:
 
 
 def write_summary(out_dir: Path, rows: list[dict]) -> None:
-    """summary.csv and summary.parquet (written to temporary names, then renamed)."""
+    """summary.csv and summary.parquet, each whole or not at all (:mod:`dem.io.atomic`: a
+    unique temporary beside it, fsynced, renamed, the folder fsynced)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     rows = sorted(rows, key=lambda r: r["index"])
     cols = _columns(rows)
-    tmp = out_dir / (SUMMARY_CSV + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow([_csv_value(r.get(c)) for c in cols])
-    os.replace(tmp, out_dir / SUMMARY_CSV)
+    text = io.StringIO(newline="")
+    w = csv.writer(text)
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_csv_value(r.get(c)) for c in cols])
+    write_bytes_atomic(out_dir / SUMMARY_CSV, text.getvalue().encode())
     data = {}
     for c in cols:
         vals = [r.get(c) for r in rows]
@@ -82,10 +84,9 @@ def write_summary(out_dir: Path, rows: list[dict]) -> None:
         elif len(kinds) > 1:
             vals = [None if v is None else str(v) for v in vals]
         data[c] = vals
-    table = pa.table(data)
-    tmp = out_dir / (SUMMARY_PARQUET + ".tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, out_dir / SUMMARY_PARQUET)
+    buf = pa.BufferOutputStream()
+    pq.write_table(pa.table(data), buf)
+    write_bytes_atomic(out_dir / SUMMARY_PARQUET, buf.getvalue().to_pybytes())
 
 
 def read_summary(out_dir: str | Path) -> list[dict]:
