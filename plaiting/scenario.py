@@ -328,6 +328,11 @@ class ContinuumDef(_Section):
                                           "rigid-plastic")
     compressible: bool = Field(False, description="mass conservation with the 1D model's "
                                "rho(p) (else a constant density: the 1D profile's mean)")
+    density: Literal["solved", "model1d"] = Field("solved", description="compressible: rho "
+                                                  "of the solve's own p (solved), or a fixed "
+                                                  "field rho(p_1D(s)), the 1D model's pressure "
+                                                  "at each point's centreline coordinate s "
+                                                  "(model1d; needs compressible = true)")
     inlet_fill_m: float | None = Field(None, gt=0, le=8.0, description="inlet column top "
                                        "above the bend centre; default the 1D model's")
     outlet_bed_m: float | None = Field(None, gt=0, le=8.0, description="outlet bed surface "

@@ -86,8 +86,7 @@ def section(cp: ContinuumParams, sol: Solution, kind: str, where: float, n: int 
         pts = np.stack([r * math.cos(th), r * math.sin(th)])
         u, p = probe(sol, pts)
         un = -u[0] * math.sin(th) + u[1] * math.cos(th)
-    rho = np.asarray(cp.density(np.maximum(p, 0.0)), float) * np.ones(n)
-    return r, un, rho, pts
+    return r, un, sol.density_at(pts, p), pts
 
 
 def _cumflux(r, f):
@@ -315,6 +314,7 @@ def summarise(cp: ContinuumParams, sol: Solution) -> dict:
                      "internal_friction": cp.law.internal_friction,
                      "plastic_viscosity_Pa_s": cp.law.plastic_viscosity_Pa_s,
                      "compressible": cp.compressible,
+                     "density_source": cp.density_source if cp.compressible else "constant",
                      "density": m.density.as_dict() if cp.compressible else
                      {"law": "constant", "rho_kg_per_m3": cp.rho_const_kg_per_m3},
                      "inflow_speed_m_per_s": cp.inflow_speed_m_per_s,

@@ -19,11 +19,10 @@ VTK_TRIANGLE = 5
 
 
 def vertex_fields(sol: Solution) -> dict[str, np.ndarray]:
-    mesh = sol.basis_u.mesh
     nd = sol.basis_u.nodal_dofs  # (2, n_vertices)
     u = sol.u[nd]
     p = sol.p[sol.basis_p.nodal_dofs[0]]
-    rho = np.asarray(sol.problem.density(np.maximum(p, 0.0)), float) * np.ones(mesh.p.shape[1])
+    rho = sol.density_nodes()[sol.basis_p.nodal_dofs[0]]
     return {"velocity_m_per_s": np.stack([u[0], u[1], np.zeros_like(u[0])], axis=1),
             "pressure_Pa": p, "density_kg_per_m3": rho}
 

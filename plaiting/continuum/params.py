@@ -9,9 +9,11 @@ continuum's own choices come from the optional [continuum] section
 - the domain: the inlet column from its top (the 1D steady state's ``fill_m``) down, the bend,
   and the outlet up to its bed surface: the 1D steady bed where the 1D model flows, else the
   bed the box must push up to run (the puller's start height), at least w / 4;
-- the density: compressible, rho(p) itself; incompressible, the constant mean density of the
-  1D steady profile (its stored mass over its filled volume), so both models weigh the same
-  column in the mean;
+- the density: compressible, rho(p) itself, either of the solve's own p (``density =
+  "solved"``) or of the 1D model's pressure mapped onto the domain by the centreline
+  coordinate (``"model1d"``, a fixed field: :func:`plaiting.continuum.jbox.pressure_1d`);
+  incompressible, the constant mean density of the 1D steady profile (its stored mass over
+  its filled volume), so both models weigh the same column in the mean;
 - sigma_0 (constant law): mu_tt rho g w, the tow's friction under a head of one duct width
   (an assumption of scale: the report gives no value); the pressure-dependent law
   sigma_0 = c_0 + mu_i p takes mu_i = mu_tt unless given;
@@ -53,6 +55,12 @@ class ContinuumParams:
     picard_tolerance: float
     max_iterations: int
     yield_law: str
+    density_source: str = "solved"  # compressible: "solved" rho(p) or "model1d" rho(p_1D(s))
+
+    @property
+    def fixed_density(self) -> bool:
+        """The density is a known field (rho of the 1D model's pressure), not solved for."""
+        return self.compressible and self.density_source == "model1d"
 
     @property
     def density(self) -> DensityLaw:
@@ -111,6 +119,10 @@ def params_from_scenario(scn: ScenarioDef, where: str = "scenario") -> Continuum
         raise InputError(f"invalid continuum.outlet_bed_m: {bed:g} m is above the outlet "
                          f"walls ({m1d.outlet_height_m:g} m)", where,
                          "use at most jbox.outlet_height_m")
+    if c.density == "model1d" and not c.compressible:
+        raise InputError("invalid continuum.density: model1d is a compressible density "
+                         "(rho of the 1D model's pressure)", where,
+                         "add continuum.compressible=true")
     prof = c.profile_height_m if c.profile_height_m is not None else 0.5 * bed
     if prof >= bed:
         raise InputError(f"invalid continuum.profile_height_m: {prof:g} m is not below the "
@@ -131,4 +143,4 @@ def params_from_scenario(scn: ScenarioDef, where: str = "scenario") -> Continuum
         compressible=c.compressible, rho_const_kg_per_m3=rho_mean,
         regularisation=c.regularisation, slip_regularisation=c.slip_regularisation,
         picard_tolerance=c.picard_tolerance, max_iterations=c.max_iterations,
-        yield_law=c.yield_law)
+        yield_law=c.yield_law, density_source=c.density)

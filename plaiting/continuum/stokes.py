@@ -7,6 +7,7 @@ triangle mesh (:mod:`plaiting.continuum.mesh`) whose boundary facets carry names
     -div(2 lambda D'(u)) + grad p = rho b          (b the body acceleration: gravity)
     div u = 0                                      (incompressible)
     div u + u . grad(ln rho(p)) = 0                (compressible: div(rho u) = 0, rho(p) lagged)
+    div u + u . grad(ln rho(x)) = 0                (a known density field rho(x): linear)
 
 weak form: sum over cells of 2 lambda D'(u):D'(v) - p div v = rho b . v, -q (div u + ...) = 0,
 plus boundary terms:
@@ -25,7 +26,10 @@ plus boundary terms:
 Nonlinearity: Picard on the effective viscosity lambda(|D'|, p), the wall friction
 coefficient beta and, compressible, rho(p): each iteration assembles and solves the linear
 saddle-point system with the coefficients of the previous iterate (direct sparse solve,
-SuperLU). Compressible, the density is a state of its own at the pressure nodes, started at
+SuperLU). With a known density field rho(x) (``Problem.density_field``: the density of the
+1D model's pressure) the density is no unknown: gravity and the continuity rows carry the
+fixed rho(x), and the iteration is the incompressible one's. Compressible with rho(p) of the
+solve's own p, the density is a state of its own at the pressure nodes, started at
 the densest tow and under-relaxed toward rho(p) apart from the velocity (rho(p) of the 1D law
 changes over a few Pa, far less than the pressure of a nearly rigid zone is determined to).
 Continuation in eps: from eps_0 = the problem's strain-rate scale (nearly
@@ -82,7 +86,10 @@ class Problem:
     fixed_mass_inflow: compressible, the Dirichlet values are those of tow at rho(0) and the
     mass flux rho u they carry is kept: the speed there is scaled by rho(0) / rho(p), p from
     the previous iterate (a feed enters at a given mass flow, its speed set by the density
-    it arrives at; with the speed imposed instead, a loaded top would take in more mass).
+    it arrives at; with the speed imposed instead, a loaded top would take in more mass);
+    density_field: None, or a known density (points (2, n) m -> (n,) kg/m^3) used instead
+    of rho(p) in gravity and, with compressible, in div(rho u) = 0 (interpolated at the
+    pressure nodes, P1).
     """
 
     mesh: object
@@ -97,6 +104,7 @@ class Problem:
     velocity_scale_m_per_s: float = 1.0
     slip_regularisation: float = 1e-3
     fixed_mass_inflow: bool = False
+    density_field: Callable | None = None
 
 
 @dataclass
@@ -134,8 +142,24 @@ class Solution:
         return self.problem.law.yielded(self.rate(), self.eps, self.p_at())
 
     def density(self) -> np.ndarray:
+        """rho (kg/m^3) at the cells' quadrature points (cells x points)."""
+        if self.solver.rho_fixed is not None:
+            return self.solver.cell_p(self.solver.rho_fixed)
         return np.asarray(self.problem.density(np.maximum(self.p_at(), 0.0)), float) * \
             np.ones(self.solver.cells.dx.shape)
+
+    def density_at(self, pts: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """rho (kg/m^3, (n,)) at points (2, n) where the pressure is p (n,) Pa."""
+        if self.solver.rho_fixed is not None:
+            return self.basis_p.probes(pts) @ self.solver.rho_fixed
+        return np.asarray(self.problem.density(np.maximum(p, 0.0)), float) * np.ones(len(p))
+
+    def density_nodes(self) -> np.ndarray:
+        """rho (kg/m^3) at the pressure (P1) nodes, (basis_p.N,)."""
+        if self.solver.rho_fixed is not None:
+            return self.solver.rho_fixed
+        return np.asarray(self.problem.density(np.maximum(self.p, 0.0)), float) * \
+            np.ones(len(self.p))
 
     def wall_stress(self, name: str):
         """(x (2, nf, nq), sigma_n, tau_nt, u_t, dx) on wall ``name`` (see Solver.wall_state)."""
@@ -266,6 +290,13 @@ class Solver:
         # P1 shape functions' gradients at the cells' quadrature points (np_b, 2, nel, nq)
         self.pgrad = np.stack([np.asarray(self.bp.basis[k][0].grad)
                                for k in range(len(self.bp.basis))])
+        # a known density field at the pressure nodes (kg/m^3, (np_,)), or None
+        self.rho_fixed = None
+        if prob.density_field is not None:
+            self.rho_fixed = np.asarray(prob.density_field(self.bp.doflocs), float).copy()
+            if not (np.all(np.isfinite(self.rho_fixed)) and np.all(self.rho_fixed > 0)):
+                raise ValueError("the density field must be finite and positive")
+            self.rho_ref = float(prob.density(0.0))
 
     # -- fields of an iterate ---------------------------------------------------------------
     def cell_rate(self, u):
@@ -346,7 +377,15 @@ class Solver:
                 np.add.at(f, fa.edofs, np.einsum("ifq,fq->if", fa.vt, kt * uwt * fa.dx))
         # pressure blocks: -B^T (velocity rows) and -B (continuity rows)
         Bd = self.B0
-        if prob.compressible and (u is not None or rho_nodes is not None):
+        if prob.compressible and self.rho_fixed is not None:
+            # a known field: q div(rho u) / rho_ref in full, rho P1; its rows sum to the
+            # boundary's mass flux exactly (rho_ref = rho at the feed keeps the scale of B)
+            rr = self.rho_fixed / self.rho_ref
+            rq = self.cell_p(rr)
+            gr = np.asarray(self.bp.interpolate(rr).grad)  # (2, nel, nq)
+            dr = c.div * rq[None] + np.einsum("iceq,ceq->ieq", c.val, gr)
+            Bc = np.einsum("keq,jeq,eq->ekj", c.psi, dr, c.dx).ravel()
+        elif prob.compressible and (u is not None or rho_nodes is not None):
             lr = np.log(rho_nodes if rho_nodes is not None else
                         np.asarray(prob.density(np.maximum(p, 0.0)), float))
             # grad ln rho at the quadrature points: P1 gradient, constant per cell
@@ -413,10 +452,12 @@ class Solver:
             levels.append(max(levels[-1] / eps_step, eps_target))
         u = p = rho = None
         history, ok = [], True
-        if self.prob.compressible:  # start from the densest tow (p -> inf): incompressible
+        comp = self.prob.compressible and self.rho_fixed is None  # rho(p) iterated
+        if comp:  # start from the densest tow (p -> inf): incompressible
             rho = np.asarray(self.prob.density(np.full(self.np_, np.inf)), float)
+        elif self.rho_fixed is not None:  # known: every iterate carries it
+            rho = self.rho_fixed
         nu = self.nu
-        comp = self.prob.compressible
         dens = self.prob.density
         for k, eps in enumerate(levels):
             last = k == len(levels) - 1
