@@ -19,6 +19,9 @@ from plaiting.continuum.mesh import jbox as jbox_mesh
 from plaiting.geometry import WALL_PARTS
 
 COARSE = ["continuum.cell_size_m=0.025", "continuum.regularisation=0.01"]
+# the known density field's mass fluxes: the mesh's error (plant-regime box, w/12:
+# incompressible 1.7e-3, known density 1.2e-3; the ladder in docs/continuum.md)
+MODEL1D_MASS_TOL = 3e-3
 
 
 def test_law_is_von_mises_in_the_limit():
@@ -178,6 +181,72 @@ def test_compressible_box_conserves_mass():
     ma = mass_conservation(load(str(scenario_path("continuum"))))
     assert ma["compressible"]["converged"]
     assert ma["compressible"]["error"] <= MASS_TOL
+
+
+def test_model1d_density_is_the_1d_pressure_along_the_centreline():
+    """The known density field: at each section, the 1D profile's p(s) and rho(p(s))
+    (independently: the 1D model's own profile arrays, interpolated; tolerance 1e-6 of
+    its largest pressure), one value across the section."""
+    from plaiting.continuum.jbox import density_1d, pressure_1d
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.scenario import load
+
+    cp = params_from_scenario(load("scenarios/plant_regime.toml", [
+        "continuum.compressible=true", "continuum.density=model1d"]))
+    st, m = cp.steady1d, cp.m1d
+    a, b, h, rc = m.a, m.b, m.inlet_height_m, 0.5 * (m.a + m.b)
+    q = np.linspace(a, b, 5)
+    for s in np.linspace(st.s_m[0], st.s_m[-1], 9)[1:-1]:
+        if s < h:  # inlet, x < 0
+            pts = np.stack([-q, np.full(5, h - s)])
+        elif s < h + math.pi * rc:
+            th = math.pi + (s - h) / rc
+            pts = np.stack([q * math.cos(th), q * math.sin(th)])
+        else:
+            pts = np.stack([q, np.full(5, s - h - math.pi * rc)])
+        p = pressure_1d(cp, pts)
+        ref = np.interp(s, st.s_m, st.p_Pa)
+        assert np.all(np.abs(p - ref) <= 1e-6 * st.p_Pa.max())
+        assert np.allclose(density_1d(cp)(pts), m.density(ref), rtol=1e-9)
+
+
+def test_model1d_density_needs_compressible():
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.errors import InputError
+    from plaiting.scenario import load
+
+    with pytest.raises(InputError, match="continuum.density"):
+        params_from_scenario(load("scenarios/plant_regime.toml", ["continuum.density=model1d"]))
+
+
+@pytest.mark.physics
+def test_model1d_density_with_a_constant_law_is_the_incompressible_solve():
+    """Tolerances: one linear solve from the same iterate 1e-5 of the largest u and p (the
+    system's round-off: a 1e-15 change of the density moves p by 1.3e-6), the whole solve
+    1e-4 (the Picard tolerance). Measured on the validation box: 4.1e-6 and 6.5e-6."""
+    from plaiting.scenario import load
+    from plaiting.validation import scenario_path
+
+    r = checks.constant_density_identity(load(str(scenario_path("continuum"))))
+    assert r["converged"]
+    assert r["linear_error"] <= checks.IDENTITY_LINEAR_TOL
+    assert r["solve_error"] <= checks.IDENTITY_SOLVE_TOL
+
+
+@pytest.mark.physics
+def test_model1d_density_box_conserves_mass():
+    """The known density field: every section's mass flux within MODEL1D_MASS_TOL of
+    lambda_l U on the plant-regime box (default mesh), as the incompressible solve's."""
+    from plaiting.continuum.answers import mass
+    from plaiting.continuum.jbox import solve
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.scenario import load
+
+    cp = params_from_scenario(load("scenarios/plant_regime.toml", [
+        "continuum.compressible=true", "continuum.density=model1d"]))
+    sol = solve(cp)
+    assert sol.history[-1]["change"] < 10 * cp.picard_tolerance
+    assert mass(cp, sol)["mass_conservation_error"] <= MODEL1D_MASS_TOL
 
 
 @pytest.mark.physics

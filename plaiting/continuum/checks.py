@@ -21,7 +21,15 @@ with its tolerance (stated here, used by the validation case and the tests):
   depths of |p - p_J| / (rho g lambda) (JANSSEN_TOL); the continuum's own K at the wall is
   reported;
 - mass conservation in the box: the mass flux through five sections from the inlet top to
-  the bed surface against lambda_l U (MASS_TOL), incompressible and compressible.
+  the bed surface against lambda_l U (MASS_TOL), incompressible, compressible with rho(p) of
+  the solve's p, and compressible with the density of the 1D model's pressure (model1d);
+- the known density field with a constant density law is the incompressible solve, an
+  independent check of the variable-density terms (they vanish for a constant rho) and of
+  the field's use in gravity and the feed (:func:`constant_density_identity`): one linear
+  solve from the same iterate gives the same u and p to the system's round-off
+  (IDENTITY_LINEAR_TOL, relative to the largest value: the penalised, nearly rigid saddle
+  point system turns a 1e-15 change into 1e-6), the whole Picard solve to its own tolerance
+  (IDENTITY_SOLVE_TOL, the Picard tolerance: the iterations amplify that round-off).
 
 ``resolution`` scales every mesh (1 = the default cells; the ladder's rungs 0.5-2).
 """
@@ -42,6 +50,10 @@ PLUG_TOL = 0.04  # about half a row of cells of the default mesh (2 h / 32 = 0.0
 YIELD_RADIUS_TOL = 0.03
 JANSSEN_TOL = 0.02
 MASS_TOL = 0.01
+# one linear solve: the system's round-off (on the validation box a 1e-15 relative change of
+# a constant density alone moves p by 1.3e-6 of its largest value)
+IDENTITY_LINEAR_TOL = 1e-5
+IDENTITY_SOLVE_TOL = 1e-4  # the whole Picard solve: the Picard tolerance
 
 
 def _const(rho: float):
@@ -180,8 +192,9 @@ def mass_conservation(scn, resolution: float = 1.0) -> dict:
     out = {}
     t0 = time.perf_counter()
     cp0 = params_from_scenario(scn)
-    for label, comp in (("incompressible", False), ("compressible", True)):
-        cp = cp0.with_(compressible=comp, cell_m=cp0.cell_m / resolution,
+    for label, comp, src in (("incompressible", False, "solved"),
+                             ("compressible", True, "solved"), ("model1d", True, "model1d")):
+        cp = cp0.with_(compressible=comp, density_source=src, cell_m=cp0.cell_m / resolution,
                        regularisation=max(cp0.regularisation, 1e-2))
         sol = solve(cp)
         ms = mass(cp, sol)
@@ -193,12 +206,49 @@ def mass_conservation(scn, resolution: float = 1.0) -> dict:
     return out
 
 
+def constant_density_identity(scn, resolution: float = 1.0) -> dict:
+    """The box with the 1D model's density law made constant (its loose density), solved
+    incompressible and with the known density field (``density = "model1d"``): the largest
+    difference of u and of p over their largest values, for one linear solve from the
+    incompressible solution (``linear_error``, IDENTITY_LINEAR_TOL) and for the whole solve
+    (``solve_error``, IDENTITY_SOLVE_TOL); ``error``: the larger of the two over its
+    tolerance."""
+    from dataclasses import replace
+
+    from plaiting.continuum.jbox import solve
+    from plaiting.continuum.params import params_from_scenario
+    from plaiting.model1d.density import DensityLaw
+
+    t0 = time.perf_counter()
+    cp0 = params_from_scenario(scn)
+    r = cp0.m1d.density.rho_loose_kg_per_m3
+    m1d = replace(cp0.m1d, density=DensityLaw("constant", r, r, 1.0))
+    base = cp0.with_(m1d=m1d, rho_const_kg_per_m3=r, cell_m=cp0.cell_m / resolution,
+                     regularisation=max(cp0.regularisation, 1e-2))
+    inc = solve(base.with_(compressible=False))
+    fix = solve(base.with_(compressible=True, density_source="model1d"))
+
+    def diff(u1, p1, u2, p2):
+        return max(float(np.max(np.abs(u2 - u1)) / np.max(np.abs(u1))),
+                   float(np.max(np.abs(p2 - p1)) / np.max(np.abs(p1))))
+
+    ua, pa = inc.solver.linear_solve(inc.u, inc.p, inc.eps)
+    ub, pb = fix.solver.linear_solve(inc.u, inc.p, inc.eps, fix.solver.rho_fixed)
+    lin = diff(ua, pa, ub, pb)
+    whole = diff(inc.u, inc.p, fix.u, fix.p)
+    return {"error": max(lin / IDENTITY_LINEAR_TOL, whole / IDENTITY_SOLVE_TOL),
+            "linear_error": lin, "solve_error": whole,
+            "iterations": [len(inc.history), len(fix.history)],
+            "converged": inc.converged and fix.converged, "wall_s": time.perf_counter() - t0}
+
+
 def all_checks(scn, resolution: float = 1.0) -> dict:
     """Every check, with its errors normalised by its tolerance (``ratios``: <= 1 passes)."""
     po = poiseuille(resolution)
     co = couette(resolution)
     ja = janssen(resolution)
     ma = mass_conservation(scn, resolution)
+    ident = constant_density_identity(scn, resolution)
     ratios = {
         "poiseuille_profile": po["profile_error"] / PROFILE_TOL,
         "poiseuille_plug": po["plug_error"] / PLUG_TOL,
@@ -209,8 +259,12 @@ def all_checks(scn, resolution: float = 1.0) -> dict:
         # the compressible Picard iteration does not converge on the box (known miss,
         # docs/continuum.md): its fluxes are those of the last iterate
         "mass_compressible": ma["compressible"]["error"] / MASS_TOL,
+        "mass_model1d": ma["model1d"]["error"] / MASS_TOL,
+        "constant_density_identity": ident["error"],
     }
-    return {"poiseuille": po, "couette": co, "janssen": ja, "mass": ma, "ratios": ratios,
+    return {"poiseuille": po, "couette": co, "janssen": ja, "mass": ma,
+            "constant_density_identity": ident, "ratios": ratios,
             "tolerances": {"profile": PROFILE_TOL, "plug": PLUG_TOL,
                            "yield_radius": YIELD_RADIUS_TOL, "janssen": JANSSEN_TOL,
-                           "mass": MASS_TOL}}
+                           "mass": MASS_TOL, "identity_linear": IDENTITY_LINEAR_TOL,
+                           "identity_solve": IDENTITY_SOLVE_TOL}}
