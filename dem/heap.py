@@ -20,25 +20,33 @@ from __future__ import annotations
 import contextlib
 import gc
 
+_depth = 0  # how many frozen_heap blocks are open (refreeze acts only inside one)
+
 
 def refreeze() -> None:
-    """Thaw, collect (the cycles of whatever was replaced) and freeze the live heap again."""
-    gc.unfreeze()
-    gc.collect()
-    gc.freeze()
+    """Inside :func:`frozen_heap`: thaw, collect (the cycles of whatever was replaced) and
+    freeze the live heap again. Outside one it does nothing (nothing is frozen to renew)."""
+    if _depth > 0:
+        gc.unfreeze()
+        gc.collect()
+        gc.freeze()
 
 
 @contextlib.contextmanager
 def frozen_heap():
-    """Freeze the objects alive on entry (after one full collection); thaw them on exit.
-
-    Nested use is harmless: the inner exit thaws early, which costs speed, not memory."""
-    gc.collect()
-    gc.freeze()
+    """Freeze the objects alive on entry (after one full collection, ~0.1 s on a packed
+    box: worth it for a block of many steps); thaw them when the outermost block ends."""
+    global _depth
+    if _depth == 0:
+        gc.collect()
+        gc.freeze()
+    _depth += 1
     try:
         yield
     finally:
-        gc.unfreeze()
+        _depth -= 1
+        if _depth == 0:
+            gc.unfreeze()
 
 
 __all__ = ["frozen_heap", "refreeze"]

@@ -26,6 +26,7 @@ effect in its series, not its law.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import tempfile
@@ -36,10 +37,13 @@ from pathlib import Path
 import numpy as np
 
 from dem.guards import GuardLimits, GuardState
+from dem.heap import frozen_heap
 from dem.triggers import EveryInterval, EverySteps
 from plaiting.errors import InputError
 from plaiting.provenance import versions
 from plaiting.sim import run_loop, state
+
+FREEZE_MIN_STEPS = 100  # step() blocks at least this long keep the scene out of the GC's walk
 
 
 def _scenario_path(scenario, tmp: str) -> str:
@@ -105,11 +109,14 @@ class Simulation:
             raise InputError(f"{n} steps go past run.sim_time_s", f"step {self._step} of "
                              f"{self._lp.n_steps}", "build the Simulation with a longer "
                              "run.sim_time_s")
-        for _ in range(n):
-            self._step = run_loop.advance(self._lp, self._step)
-            for due, fn in self._callbacks:
-                if due(self._step):
-                    fn(self)
+        # a long block steps with the scene out of the garbage collector's walk (dem.heap);
+        # a short one is not worth the collection that freezing starts with
+        with frozen_heap() if n >= FREEZE_MIN_STEPS else contextlib.nullcontext():
+            for _ in range(n):
+                self._step = run_loop.advance(self._lp, self._step)
+                for due, fn in self._callbacks:
+                    if due(self._step):
+                        fn(self)
         return self
 
     def run(self, seconds: float) -> Simulation:
