@@ -265,6 +265,13 @@ def test_report_from_the_ledger_alone(sweep, tmp_path):
     info = write_report([str(alone)], str(tmp_path / "rep3"), include_stale=True)
     nums = json.loads((Path(info["index"]).parent / "report.json").read_text())
     assert nums["overall"]["abs_mean_deg"]["n"] == 2
+    # a window: the statistics over t >= 5 s only (a fork's first seconds are its parent's)
+    info = write_report([str(alone)], str(tmp_path / "rep4"), include_stale=True, from_s=5.0)
+    nums = json.loads((Path(info["index"]).parent / "report.json").read_text())
+    late = t >= 5.0
+    exp = [float(np.mean(np.abs(4.0 + 2.0 * s + np.sin(t[late])))) for s in (1, 2)]
+    assert nums["overall"]["abs_mean_deg"]["mean"] == pytest.approx(np.mean(exp))
+    assert any("t >= 5 s" in n for n in info["notes"])
 
 
 def test_report_of_a_sweep_folder_reads_its_ledger(sweep, tmp_path):

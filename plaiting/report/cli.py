@@ -36,7 +36,7 @@ outer-wall side of the outlet bed is higher."""
 
 def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
                  times: list[float] | None = None, force: bool = False,
-                 include_stale: bool = False) -> dict:
+                 include_stale: bool = False, from_s: float | None = None) -> dict:
     """Write OUT/index.html (+ PNGs, report.json) for run files or one sweep folder (a
     results ledger, or a sweep folder: its ledger when it has one)."""
     paths = [Path(p) for p in inputs]
@@ -66,7 +66,7 @@ def write_report(inputs: list[str], output: str, *, threshold_deg: float = DEFAU
             from plaiting.report.sweep_pages import write_sweep_report
 
             info = write_sweep_report(dirs[0], tmp, threshold_deg, ledger=ledger,
-                                      include_stale=include_stale)
+                                      include_stale=include_stale, from_s=from_s)
         elif len(paths) == 1:
             info = write_run_report(paths[0], tmp, threshold_deg, times)
         else:
@@ -79,9 +79,12 @@ def cmd_report(args) -> int:
     if args.threshold <= 0:
         raise InputError("threshold must be positive", f"--threshold {args.threshold}",
                          "give a tilt in degrees, e.g. 5")
+    if args.from_s is not None and args.from_s < 0:
+        raise InputError("the window's start must be >= 0", f"--from {args.from_s}",
+                         "give a time in s, e.g. 150")
     info = write_report(args.inputs, args.output, threshold_deg=args.threshold,
                         times=args.times, force=args.force,
-                        include_stale=args.include_stale)
+                        include_stale=args.include_stale, from_s=args.from_s)
     if not args.quiet:
         print(f"{info['kind']} report: {info['n_figures']} figures -> {info['index']}")
         for line in info.get("summary", [])[:6]:
@@ -105,6 +108,10 @@ def add_report_parser(sub) -> None:
     r.add_argument("--include-stale", action="store_true",
                    help="sweep: count ledger entries made by code with another trajectory "
                         "fingerprint in the statistics (default: list them, leave them out)")
+    r.add_argument("--from", dest="from_s", type=float, metavar="S",
+                   help="sweep: tilt statistics over the frames at t >= S only (a fork's first "
+                        "seconds are its parent's trajectory: e.g. the tilt-answer sweep's "
+                        "150)")
     r.set_defaults(func=cmd_report)
 
 

@@ -38,12 +38,13 @@ MAX_SERIES_PANELS = 16
 
 
 def load_runs(d: Path, threshold: float, *, ledger: Path | None = None,
-              include_stale: bool = False) -> tuple[list[dict], list[str], dict, list[str]]:
+              include_stale: bool = False, from_s: float | None = None
+              ) -> tuple[list[dict], list[str], dict, list[str]]:
     """(runs, parameter keys, plan info, notes): from ``ledger`` when given, else from the
     sweep folder ``d`` (summary table + run files); see :mod:`plaiting.report.sweep_sources`."""
     if ledger is not None:
-        return runs_from_ledger(ledger, threshold, include_stale)
-    return runs_from_folder(d, threshold)
+        return runs_from_ledger(ledger, threshold, include_stale, from_s)
+    return runs_from_folder(d, threshold, from_s)
 
 
 def sweep_header(d: Path, info: dict, runs: list[dict]) -> list[tuple[str, str]]:
@@ -219,11 +220,11 @@ def _ci_text(s: dict, digits: int = 3, pct: bool = False) -> str:
 
 
 def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | None = None,
-                       include_stale: bool = False) -> dict:
+                       include_stale: bool = False, from_s: float | None = None) -> dict:
     """The sweep page of folder ``d`` (a sweep folder or a ledger) into ``out``; the runs come
     from ``ledger`` when given (no run file read), else from ``d``'s summary and run files."""
     runs, keys, info, source_notes = load_runs(d, threshold, ledger=ledger,
-                                               include_stale=include_stale)
+                                               include_stale=include_stale, from_s=from_s)
     done = [r for r in runs if r["status"] == "complete"]
     failed = [r for r in runs if r["status"] != "complete"]
     with_bed = [r for r in done if r["tilt"]["mean_deg"] is not None]

@@ -36,16 +36,21 @@ def _num(v):
 
 
 def _run(name, seed, status, params, threshold, *, error="", wall_s=None, t=(), deg=(),
-         reason=None) -> dict:
+         reason=None, from_s: float | None = None) -> dict:
     t, deg = list(t), list(deg)
+    if from_s is not None:  # the statistics' window: a fork's frames before it are its parent's
+        kept = [(a, b) for a, b in zip(t, deg, strict=True) if a >= from_s - 1e-9]
+        t, deg = [a for a, _ in kept], [b for _, b in kept]
     return {"name": name, "seed": seed, "status": status, "error": error,
             "wall_s": _num(wall_s) if wall_s is not None else float("nan"), "params": params,
             "t": t, "deg": deg, "tilt": tilt_stats(t, deg, threshold), "reason": reason}
 
 
-def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
+def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False,
+                     from_s: float | None = None
                      ) -> tuple[list[dict], list[str], dict, list[str]]:
-    """(runs, parameter keys, plan info, notes) of a ledger folder; see the module docstring."""
+    """(runs, parameter keys, plan info, notes) of a ledger folder; see the module docstring.
+    ``from_s``: the tilt statistics over the frames at t >= from_s (s) only."""
     from plaiting.sweep.entry import entry_tilt
     from plaiting.sweep.fingerprint import current_fingerprint
     from plaiting.sweep.ledger import identity_of, read_ledger
@@ -84,7 +89,10 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
                          "stale" if is_stale and not include_stale else "complete", params,
                          threshold, error="stale: made by code with another trajectory "
                          "fingerprint" if is_stale else "",
-                         wall_s=e.get("wall_s"), t=t, deg=deg, reason=reason))
+                         wall_s=e.get("wall_s"), t=t, deg=deg, reason=reason,
+                         from_s=from_s))
+    if from_s is not None:
+        notes.append(f"Tilt statistics over the frames at t >= {from_s:g} s (--from).")
     if stale:
         notes.append(f"{len(stale)} entries are stale (made by code whose trajectory "
                      f"fingerprint differs from this code's {fp}): "
@@ -120,8 +128,10 @@ def _tilt_series(path: Path) -> tuple[list, list, str | None]:
     return nums(bt.get("deg_series_t")), nums(bt.get("deg_series")), bt.get("reason")
 
 
-def runs_from_folder(d: Path, threshold: float) -> tuple[list[dict], list[str], dict, list[str]]:
-    """(runs, parameter keys, plan info, notes) of a sweep folder without a ledger."""
+def runs_from_folder(d: Path, threshold: float, from_s: float | None = None
+                     ) -> tuple[list[dict], list[str], dict, list[str]]:
+    """(runs, parameter keys, plan info, notes) of a sweep folder without a ledger
+    (``from_s`` as in :func:`runs_from_ledger`)."""
     rows = read_summary(d)
     info = json.loads((d / SWEEP_JSON).read_text()) if (d / SWEEP_JSON).exists() else {}
     keys = info.get("parameters") or [c[len("param."):] for c in (rows[0] if rows else {})
@@ -134,8 +144,11 @@ def runs_from_folder(d: Path, threshold: float) -> tuple[list[dict], list[str], 
             t, deg, reason = _tilt_series(d / str(r.get("file")))
         runs.append(_run(r.get("name"), _num(r.get("seed")), r.get("status"), params,
                          threshold, error=r.get("error") or "", wall_s=r.get("wall_s"),
-                         t=t, deg=deg, reason=reason))
-    return runs, keys, info, ["Read from the sweep folder's run files (it has no ledger)."]
+                         t=t, deg=deg, reason=reason, from_s=from_s))
+    notes = ["Read from the sweep folder's run files (it has no ledger)."]
+    if from_s is not None:
+        notes.append(f"Tilt statistics over the frames at t >= {from_s:g} s (--from).")
+    return runs, keys, info, notes
 
 
 __all__ = ["runs_from_ledger", "runs_from_folder"]
