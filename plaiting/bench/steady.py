@@ -77,9 +77,9 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
         scene = SCENE_ALIASES[scene]
     path = state.resolve(scene)
     head, _ = state.read_header(path)
-    import tomllib
+    from plaiting.scenario import stored_scenario_tables
 
-    raw = tomllib.loads(head["scenario_toml"])
+    raw = stored_scenario_tables(head["scenario_toml"])
     raw["run"]["start_state"] = scene
     raw["run"]["keep_states"] = False
     raw["run"]["sim_time_s"] = float(sim_time_s)

@@ -52,10 +52,10 @@ def beside_dem(scenario_toml: str, metrics: dict) -> dict:
     """1D prediction and the DEM's numbers side by side; ``metrics`` the run's analysis."""
     from plaiting.model1d.params import params_from_scenario
     from plaiting.model1d.solve import push, steady
-    from plaiting.scenario import validate
+    from plaiting.scenario import stored_scenario_tables, validate
 
     try:
-        scn = validate(tomllib.loads(scenario_toml), "run file scenario")
+        scn = validate(stored_scenario_tables(scenario_toml), "run file scenario")
         prm = params_from_scenario(scn, "run file scenario")
     except (InputError, tomllib.TOMLDecodeError) as exc:
         return {"reason": f"no 1D model for this run: {exc}"}
@@ -107,10 +107,10 @@ def profiles_beside(scenario_toml: str, density: dict) -> list[dict]:
     empty when the run's scenario has no 1D model."""
     from plaiting.model1d.params import params_from_scenario
     from plaiting.model1d.solve import steady
-    from plaiting.scenario import validate
+    from plaiting.scenario import stored_scenario_tables, validate
 
     try:
-        scn = validate(tomllib.loads(scenario_toml), "run file scenario")
+        scn = validate(stored_scenario_tables(scenario_toml), "run file scenario")
         prm = params_from_scenario(scn, "run file scenario")
     except (InputError, tomllib.TOMLDecodeError):
         return []

@@ -38,7 +38,6 @@ import contextlib
 import hashlib
 import lzma
 import os
-import tomllib
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
@@ -48,7 +47,13 @@ import numpy as np
 from dem.io.atomic import write_bytes_atomic
 from dem.io.framed import FramedError, frame, read_framed
 from plaiting.errors import InputError
-from plaiting.scenario import first_difference, section_defaults, state_is_path, to_toml
+from plaiting.scenario import (
+    first_difference,
+    section_defaults,
+    state_is_path,
+    stored_scenario_tables,
+    to_toml,
+)
 from plaiting.sim import checkpoint
 
 MAGIC = b"JBOXSTATE 1\n"
@@ -88,7 +93,7 @@ def resolve(value: str, base_dir: Path | None = None) -> str:
 
 # -- writing --------------------------------------------------------------------------------
 def _scenario_tables(toml_text: str) -> dict:
-    return tomllib.loads(toml_text)
+    return stored_scenario_tables(toml_text)
 
 
 def write(out_path: str, ckpt_blob: bytes, scenario_toml: str, *, made_by: str = "",
