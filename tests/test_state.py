@@ -113,6 +113,41 @@ def test_a_state_of_another_box_or_tow_is_refused(original, tmp_path):
         load_model(scn)
 
 
+def _with_web(text: str, **tow) -> str:
+    raw = tomllib.loads(text)
+    raw["tow"].update({"web": "compressible", "web_min_thickness_m": 0.003,
+                       "web_p0_Pa": 20.0, **tow})
+    return tomli_w.dumps(raw)
+
+
+def test_a_rigid_state_forks_into_a_compressible_web(original, tmp_path):
+    """The web's law is the one part of [tow] a fork may change: the state's capsules start
+    as the loose web and thin under their load; the thinned state then refuses a rigid tow."""
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    scn = write_scenario(tmp_path, _with_web(_with_run(
+        LEVEL, checkpoint_interval_s=0.5, keep_states=True, start_state=src,
+        sim_time_s=1.0)))
+    web = str(tmp_path / "w.h5")
+    execute(load_model(scn), web)
+    with h5py.File(web) as f:
+        i0, n = f["frames/start"][-1], f["frames/count"][-1]
+        t = f["frames/thickness_m"][i0:i0 + n]  # the last frame's segments
+        assert f["tow"].attrs["web"] == "compressible"
+    # the loose web is the state's 4 mm; the loaded tow thins, never below the floor
+    assert t.max() <= 0.004 + 1e-12 and t.min() >= 0.003 - 1e-12
+    assert np.mean(t < 0.0039) > 0.2, np.mean(t < 0.0039)
+    # a state of the thinned web cannot go on as rigid capsules: one line, naming the key
+    thin = state.kept_states(web)[1.5]
+    scn = write_scenario(tmp_path, _with_run(LEVEL, start_state=thin), "r.toml")
+    with pytest.raises(InputError, match="web is compressible.*this tow is rigid"):
+        load_model(scn)
+    # another law on the thinned web goes on (its thicknesses and sets are kept)
+    scn = write_scenario(tmp_path, _with_web(_with_run(LEVEL, start_state=thin),
+                                             web_p0_Pa=40.0), "c.toml")
+    load_model(scn)
+
+
 def test_cli_refuses_a_foreign_state_with_one_line_and_touches_no_output(original, tmp_path):
     _, _, out = original
     src = state.kept_states(out)[1.0]

@@ -23,7 +23,11 @@ limits, controller gains and targets, the run length (``run.sim_time_s`` is simu
 *after* t0), frames and checkpoints. A state is refused (one line, exit 2) when the new
 scenario's box or tow differs from the state's (``[jbox]``, ``[tow]``), when the parts
 differ (emitter, puller), or when this installation's pymunk is another version (the space
-pickles by version).
+pickles by version). The compressible web's law is the one part of ``[tow]`` a fork may
+change: a rigid state's capsules start as the loose web (``tow.thickness_m`` = t_0, which
+must match) and thin under their load from t0 on; a compressible state's thicknesses and
+sets go on under the new law; a compressible state is refused for a rigid tow (its thinned
+segments would stay thin).
 
 File layout (``.jbxstate``): a first line ``JBOXSTATE 1``, a line of JSON (the header:
 time, step, dt, seed, segments, the ``[jbox]`` and ``[tow]`` tables it was made with, the
@@ -46,6 +50,7 @@ import numpy as np
 
 from dem.io.atomic import write_bytes_atomic
 from dem.io.framed import FramedError, frame, read_framed
+from dem.web import WebState
 from plaiting.errors import InputError
 from plaiting.scenario import (
     first_difference,
@@ -60,6 +65,10 @@ MAGIC = b"JBOXSTATE 1\n"
 SUFFIX = ".jbxstate"
 MAX_HEADER = 1 << 20
 SHIPPED = "plaiting.states"  # package holding the shipped states, by name
+# [tow] keys of the compressible web's law: a fork may switch a rigid state's web to
+# compressible, or change the law of a compressible one; everything else in [tow] must match
+WEB_LAW_KEYS = frozenset({"web", "web_min_thickness_m", "web_p0_Pa", "web_set_kept",
+                          "web_smoothing_s", "web_update_interval_s"})
 FORK_STREAM = 7  # salt of a fork's reseeded streams (distinct from the run's own 1 and 2)
 
 
@@ -166,14 +175,22 @@ def check_compatible(head: dict, model, path: str, current_versions: dict) -> No
     where = f"run.start_state = {path!r}"
     tables = _scenario_tables(_model_toml(model))
     for section in ("jbox", "tow"):
-        key = first_difference(head.get(section, {}), tables.get(section, {}),
-                                section_defaults(section))
+        have, want = head.get(section, {}), tables.get(section, {})
+        if section == "tow":  # the web's law may change at a fork (checked below)
+            have, want = ({k: v for k, v in t.items() if k not in WEB_LAW_KEYS}
+                          for t in (have, want))
+        key = first_difference(have, want, section_defaults(section))
         if key is not None:
             was, now = head.get(section, {}).get(key), tables.get(section, {}).get(key)
             raise InputError(f"the start state was made for another {section} ({section}."
                              f"{key} = {was!r} in the state, {now!r} here)", where,
                              f"use a state made with this [{section}], or run from empty "
                              "(remove run.start_state)")
+    was_web = head.get("tow", {}).get("web", "rigid")
+    if was_web == "compressible" and model.web is None:
+        raise InputError("the start state's web is compressible (its segments are thinned "
+                         "under load), this tow is rigid", where, "set tow.web = "
+                         "\"compressible\", or start from a state made with a rigid web")
     want_parts = {"emitter": model.arm is not None and model.chain is not None,
                   "puller": model.puller is not None and model.chain is not None,
                   "plastic": model.plastic is not None}
@@ -285,6 +302,11 @@ def _apply(scene, model, k0: int, same_seed: bool):
         base = level.speed_m_per_s if level is not None else pm.speed_m_per_s
         p.speed = base * (tilt.law.ratio if tilt is not None else 1.0)
     scene.level, scene.controller = level, tilt
+    if model.web is not None:  # a rigid state's capsules start as the loose web (t_0)
+        if getattr(scene, "web", None) is None:
+            scene.web = WebState(model.web, model.chain.segment_length_m)
+        else:  # the thicknesses and sets go on under the new law
+            scene.web.law = model.web
     return scene
 
 
