@@ -198,6 +198,15 @@ def test_bench_scene_runs_a_state_and_reports_its_figures(original):
         "segments"]
     assert set(r["stability"]) == {"max_joint_stretch", "overlap_p99_fraction",
                                    "max_overlap_fraction"}
+    # an elastic, rigid tow: no web or plastic time; the contacts are read (the guards)
+    parts = r["part_fractions"]
+    assert parts["web_update"] == parts["web_push"] == parts["plastic"] == 0.0
+    assert 0 < parts["contacts"] < 1 and not r["web"] and not r["plastic"]
+    # the same state with its web made compressible: the web's parts are timed
+    w = bench_scene(state.kept_states(out)[1.5], sim_time_s=0.5, skip_s=0.0, overrides=[
+        'tow.web="compressible"', "tow.web_min_thickness_m=0.003", "tow.web_p0_Pa=20.0"])
+    assert w["web"] and w["part_fractions"]["web_update"] > 0
+    assert w["part_fractions"]["web_push"] > 0
 
 
 def test_jbox_state_refuses_a_checkpoint_that_is_not_its_runs(original, tmp_path):

@@ -29,12 +29,15 @@ machine and on what else it runs.
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import tempfile
 import time
 
 import numpy as np
 
+from dem.web import WebState
 from dem.world import World
 from plaiting.provenance import versions
 from plaiting.sim import state
@@ -55,9 +58,49 @@ def _frame_stability(f, after_s: float) -> dict:
         keep = t == t.max()
     thick = float(f["tow"].attrs["thickness_m"])
     ell = float(f["tow"].attrs["segment_length_m"])
-    return {"max_joint_stretch": float(np.max(fr["joint_gap_max_m"][:][keep])) / ell,
-            "overlap_p99_fraction": float(np.max(fr["overlap_p99_m"][:][keep])) / thick,
-            "max_overlap_fraction": float(np.max(fr["overlap_max_m"][:][keep])) / thick}
+    out = {"max_joint_stretch": float(np.max(fr["joint_gap_max_m"][:][keep])) / ell,
+           "overlap_p99_fraction": float(np.max(fr["overlap_p99_m"][:][keep])) / thick,
+           "max_overlap_fraction": float(np.max(fr["overlap_max_m"][:][keep])) / thick}
+    if f["tow"].attrs.get("web") == "compressible":
+        # overlaps against each pair's thickness now: the guards' figures (the whole run;
+        # the frames' metres over the loose t_0 would understate them)
+        g = json.loads(f.attrs.get("guards", "{}"))
+        for k in ("overlap_p99_fraction", "max_overlap_fraction"):
+            if g.get(k) is not None:
+                out[k] = float(g[k])
+    return out
+
+
+@contextlib.contextmanager
+def _timed_parts():
+    """Wall seconds spent in each part of the loop while the block runs, by wrapping the
+    callables (restored on exit): ``engine`` (World.step), ``contacts`` (World.contacts),
+    ``web_update`` (WebState.update), ``web_push`` (World.set_radii), ``plastic`` (the
+    loop's plastic_step)."""
+    from plaiting.sim import run_loop
+
+    targets = {"engine": (World, "step"), "contacts": (World, "contacts"),
+               "web_update": (WebState, "update"), "web_push": (World, "set_radii"),
+               "plastic": (run_loop, "plastic_step")}
+    spent = dict.fromkeys(targets, 0.0)
+    saved = {k: getattr(owner, name) for k, (owner, name) in targets.items()}
+
+    def wrap(key, fn):
+        def timed(*a, **kw):
+            t = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[key] += time.perf_counter() - t
+        return timed
+
+    for k, (owner, name) in targets.items():
+        setattr(owner, name, wrap(k, saved[k]))
+    try:
+        yield spent
+    finally:
+        for k, (owner, name) in targets.items():
+            setattr(owner, name, saved[k])
 
 
 def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None = None,
@@ -87,23 +130,12 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
     model = compile_model(validate(raw, f"bench scene {scene}"))
     state.check_start(model, versions())
 
-    engine = {"s": 0.0}
-    step0 = World.step
-
-    def timed(self, before_substep=None):
-        t = time.perf_counter()
-        step0(self, before_substep)
-        engine["s"] += time.perf_counter() - t
-
     with tempfile.TemporaryDirectory() as tmp:
         out = keep or os.path.join(tmp, "bench.h5")
-        World.step = timed
-        try:
+        with _timed_parts() as parts:
             t0, c0 = time.perf_counter(), time.process_time()
             res = execute(model, out)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        finally:
-            World.step = step0
         from dem.io.reader import open_run
 
         with open_run(out) as f:
@@ -129,7 +161,13 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
         "cpu_s": cpu,
         # CPU time: the fair figure on a shared machine (wall time counts the others' work)
         "sim_s_per_cpu_hour": 3600.0 * sim / cpu if cpu > 0 else None,
-        "engine_fraction": engine["s"] / wall if wall > 0 else None,
+        "engine_fraction": parts["engine"] / wall if wall > 0 else None,
+        # the rest of the loop by part, shares of the wall time (zero where the scene has
+        # no such part): contacts read out of the engine (the web's load, the guards), the
+        # web's law, its radii pushed into the engine, the plastic set's update
+        "part_fractions": {k: v / wall if wall > 0 else None for k, v in parts.items()
+                           if k != "engine"},
+        "web": model.web is not None, "plastic": model.plastic is not None,
         "steps_per_s": (res.steps - state.start_step(head, model.solver.dt_s)) / wall,
         "solver": f"{model.solver.substeps} x {model.solver.iterations}, dt "
                   f"{model.solver.dt_s * 1e3:g} ms",
@@ -152,6 +190,10 @@ def format_scene_bench(r: dict) -> str:
         f"{r['sim_s_per_wall_hour']:.0f} s per wall hour ({r['sim_s_per_cpu_hour']:.0f} per CPU "
         f"hour), {r['steps_per_s']:.1f} steps/s, "
         f"engine {100 * r['engine_fraction']:.0f} % of the wall time",
+        "  the rest by part: " + ", ".join(
+            f"{k} {100 * v:.1f} %" for k, v in r["part_fractions"].items() if v)
+        + f" of the wall time ({'compressible' if r['web'] else 'rigid'} web, "
+        f"{'plastic' if r['plastic'] else 'elastic'} tow)",
         f"  segments {r['segments']['start']} -> {r['segments']['end']}, bend-zone "
         f"residence {r['bend_zone_residence_s']:.1f} s",
         f"  stability: joints {100 * s['max_joint_stretch']:.1f} % of a link, overlap p99 "
