@@ -222,7 +222,7 @@ def main(argv=None) -> int:
     try:
         res = column_fit(a.run, a.t_from, a.t_to, a.slab)
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(exc.line(), file=sys.stderr)
         return 2
     if a.json:
         print(json.dumps(res, indent=1))
