@@ -651,7 +651,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="steps timed per measurement (625: one frame interval of the "
                         "default scenario)")
     b.add_argument("--scene", metavar="STATE", help="instead: steady pull-off from a shipped "
-                   "packed state (plant_regime = plant_regime_steady), its own scenario run "
+                   "packed state (plant_regime = plant_regime_settled), its own scenario run "
                    "for --sim-time s")
     b.add_argument("--sim-time", type=float, default=2.0, help="with --scene: simulated "
                    "seconds to time")

@@ -42,7 +42,7 @@ from dem.world import World
 from plaiting.provenance import versions
 from plaiting.sim import state
 
-SCENE_ALIASES = {"plant_regime": "plant_regime_steady"}  # a scenario's name for its state
+SCENE_ALIASES = {"plant_regime": "plant_regime_settled"}  # a scenario's name for its state
 DEPTH_GOALS = {"max_joint_stretch": 0.02, "overlap_p99_fraction": 0.05,
                "max_overlap_fraction": 0.20}  # link / thickness fractions (docs/states.md)
 
