@@ -59,3 +59,15 @@ def test_column_top_is_the_half_density_crossing_not_the_falling_strand():
     # half of 200 = 100 lies between the centres 0.35 (40) and 0.45 (160): at 0.40
     assert column_top_s(edges, rho) == pytest.approx(0.40)
     assert column_top_s(edges, np.zeros(10)) == pytest.approx(1.0)  # no column
+
+
+def test_a_column_that_does_not_saturate_fits_on_the_densest_packing():
+    """Density rising linearly with stress: rho_dense goes to the bound it is given (the
+    chain packed without voids at its thinnest) and says so."""
+    p = np.linspace(100.0, 900.0, 9)
+    rho = 230.0 + 0.22 * p
+    got = fit_saturating(p, rho, rho_max_kg_per_m3=1100.0)
+    assert got["at_bound"] and got["rho_dense_kg_per_m3"] == pytest.approx(1100.0)
+    assert got["rms_kg_per_m3"] < 2.0
+    law = DensityLaw("saturating", 90.0, 240.0, 60.0)
+    assert not fit_saturating(p, law(p), rho_max_kg_per_m3=1100.0)["at_bound"]

@@ -59,9 +59,12 @@ def janssen_stress(depth_edges_m: np.ndarray, rho_kg_per_m3: np.ndarray, K: floa
     return out
 
 
-def fit_saturating(p_Pa: np.ndarray, rho_kg_per_m3: np.ndarray) -> dict:
-    """Least-squares fit of the saturating law to pairs (n,); returns its three parameters
-    and the rms residual (kg/m^3). Needs n >= 3 with some spread in p."""
+def fit_saturating(p_Pa: np.ndarray, rho_kg_per_m3: np.ndarray,
+                   rho_max_kg_per_m3: float = np.inf) -> dict:
+    """Least-squares fit of the saturating law to pairs (n,); returns its three parameters,
+    the rms residual (kg/m^3) and ``at_bound`` (rho_dense on ``rho_max_kg_per_m3``, the
+    densest the tow can pack: the pairs rise without showing their saturation). Needs
+    n >= 3 with some spread in p."""
     from scipy.optimize import curve_fit
 
     p = np.asarray(p_Pa, float)
@@ -72,13 +75,15 @@ def fit_saturating(p_Pa: np.ndarray, rho_kg_per_m3: np.ndarray) -> dict:
     def law(x, r0, r1, pc):
         return r0 + (r1 - r0) * -np.expm1(-np.maximum(x, 0.0) / pc)
 
-    guess = [float(r.min()), float(r.max()), float(np.median(p))]
-    popt, _ = curve_fit(law, p, r, p0=guess, bounds=([0.0, 0.0, 1e-3], [np.inf] * 3),
+    top = float(rho_max_kg_per_m3)
+    guess = [float(r.min()), min(float(r.max()), top * (1 - 1e-6)), float(np.median(p))]
+    popt, _ = curve_fit(law, p, r, p0=guess, bounds=([0.0, 0.0, 1e-3], [top, top, np.inf]),
                         maxfev=20000)
     res = law(p, *popt) - r
     return {"rho_loose_kg_per_m3": float(popt[0]), "rho_dense_kg_per_m3": float(popt[1]),
             "compaction_stress_Pa": float(popt[2]),
-            "rms_kg_per_m3": float(np.sqrt(np.mean(res**2)))}
+            "rms_kg_per_m3": float(np.sqrt(np.mean(res**2))),
+            "at_bound": bool(np.isfinite(top) and popt[1] >= top * (1 - 1e-3))}
 
 
 def column_top_s(edges_m: np.ndarray, rho_kg_per_m3: np.ndarray) -> float:
@@ -115,7 +120,8 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     slabs wholly below the column's top and above the bend), ``column_top_m`` (above the
     bend centre: where the density first reaches half the lower column's), ``fit`` (the
     saturating law's parameters and rms), ``current`` (the law the scenario gives, with its
-    rms on the same slabs), ``K``, ``wall_friction``, ``frames``."""
+    rms on the same slabs), ``rho_max_kg_per_m3`` (the fit's bound on rho_dense: the chain
+    packed without voids at its thinnest), ``K``, ``wall_friction``, ``frames``."""
     from plaiting.analysis.common import POINTS_PER_SEGMENT, TowShape, sample_points
     from plaiting.api import load_run
     from plaiting.geometry import AS_BUILT, JBoxGeometry
@@ -181,8 +187,13 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
                     "rms_kg_per_m3": float(np.sqrt(np.mean((cur - r) ** 2)))},
         "web": rd.tow_attrs.get("web", "rigid"),
     }
+    # the densest the chain can pack: no voids at its thinnest (the web's floor)
+    floor = float(rd.tow_attrs.get("web_min_thickness_m", rd.tow_attrs["thickness_m"])) \
+        if rd.tow_attrs.get("web") == "compressible" else float(rd.tow_attrs["thickness_m"])
+    out["rho_max_kg_per_m3"] = tow.segment_mass_kg / tow.segment_length_m / (
+        floor * geom.depth_m)
     try:
-        out["fit"] = fit_saturating(sig_mid, r)
+        out["fit"] = fit_saturating(sig_mid, r, out["rho_max_kg_per_m3"])
     except (ValueError, RuntimeError) as exc:
         out["fit"] = {"reason": str(exc)}
     return out
@@ -207,6 +218,10 @@ def _print(res: dict) -> None:
               f"over {f['compaction_stress_Pa']:.4g} Pa, rms {f['rms_kg_per_m3']:.1f} kg/m3 "
               "(set with --set model1d.rho_loose_kg_per_m3=... rho_dense_kg_per_m3=... "
               "compaction_stress_Pa=...)")
+        if f["at_bound"]:
+            print(f"  rho_dense sits on the densest packing ({res['rho_max_kg_per_m3']:.4g} "
+                  "kg/m3, no voids at the thinnest tow): the column's stresses do not reach "
+                  "its saturation, so p_c is an extrapolation")
 
 
 def main(argv=None) -> int:
