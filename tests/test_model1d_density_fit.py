@@ -71,3 +71,11 @@ def test_a_column_that_does_not_saturate_fits_on_the_densest_packing():
     assert got["rms_kg_per_m3"] < 2.0
     law = DensityLaw("saturating", 90.0, 240.0, 60.0)
     assert not fit_saturating(p, law(p), rho_max_kg_per_m3=1100.0)["at_bound"]
+
+
+def test_cli_refuses_a_missing_run_with_one_line(tmp_path, capsys):
+    from plaiting.model1d.density_fit import main
+
+    assert main([str(tmp_path / "none.h5"), "--from", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and "none.h5" in err

@@ -122,41 +122,52 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     saturating law's parameters and rms), ``current`` (the law the scenario gives, with its
     rms on the same slabs), ``rho_max_kg_per_m3`` (the fit's bound on rho_dense: the chain
     packed without voids at its thinnest), ``K``, ``wall_friction``, ``frames``."""
+    from dem.io.reader import RunFileError, open_run, resolve
+    from dem.io.runfile import read_frame
     from plaiting.analysis.common import POINTS_PER_SEGMENT, TowShape, sample_points
-    from plaiting.api import load_run
     from plaiting.geometry import AS_BUILT, JBoxGeometry
     from plaiting.model1d.params import params_from_scenario
-    from plaiting.scenario import validate
+    from plaiting.scenario import stored_tables, validate
 
-    rd = load_run(path)
-    if not rd.geometry:
-        raise InputError(f"{path} has no J-box", "RUN", "give a J-box run file")
-    geom = JBoxGeometry.from_attrs(rd.geometry)
-    tow = TowShape.from_attrs(rd.tow_attrs)
-    prm = params_from_scenario(validate(rd.scenario, "run file scenario"), path)
-    t_to = math.inf if t_to_s is None else t_to_s
-    idx = [i for i in range(rd.n_frames) if t_from_s - 1e-9 <= rd.time_s[i] <= t_to + 1e-9]
-    if not idx:
-        raise InputError(f"no frame of {path} between {t_from_s:g} and {t_to:g} s",
-                         "--from/--to", "give a window inside the run's frames")
-    h = geom.inlet_height_m
-    ds = slab_m or max(geom.width_m / 5.0, 4.0 * tow.segment_length_m)
-    edges = np.arange(0.0, h + 1e-12, ds)  # s from the inlet's top down to the bend
-    mass = np.zeros(len(edges) - 1)
-    tsum, tn = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
-    for i in idx:
-        fr = rd.frame(i)
-        pos, ang = np.asarray(fr.position_m, float), np.asarray(fr.angle_rad, float)
-        pts = sample_points(pos, ang, tow.segment_length_m, POINTS_PER_SEGMENT)
-        s, _ = geom.centreline_coords(pts, **AS_BUILT)
-        ok = np.isfinite(s) & (s < h)
-        m = np.histogram(s[ok], bins=edges)[0] * (tow.segment_mass_kg / POINTS_PER_SEGMENT)
-        mass += m
-        sc, _ = geom.centreline_coords(pos, **AS_BUILT)
-        okc = np.isfinite(sc) & (sc < h)
-        k = np.clip(np.searchsorted(edges, sc[okc]) - 1, 0, len(tn) - 1)
-        np.add.at(tsum, k, np.asarray(fr.thickness_m, float)[okc])
-        np.add.at(tn, k, 1.0)
+    path = resolve(path)
+    try:
+        f = open_run(path)
+    except RunFileError as exc:
+        raise InputError(f"{path} is not a readable jbox run file ({exc.what})", "RUN",
+                         exc.fix) from None
+    with f:
+        if "width_m" not in f["geometry"].attrs:
+            raise InputError(f"{path} has no J-box", "RUN", "give a J-box run file")
+        geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
+        tow_attrs = {k: v.item() if hasattr(v, "item") else v
+                     for k, v in f["tow"].attrs.items()}
+        tow_attrs = {k: v.decode() if isinstance(v, bytes) else v for k, v in tow_attrs.items()}
+        tow = TowShape.from_attrs(f["tow"].attrs)
+        prm = params_from_scenario(validate(stored_tables(f.attrs), "run file scenario"), path)
+        times = f["frames/time_s"][:]
+        t_to = math.inf if t_to_s is None else t_to_s
+        idx = [i for i in range(len(times)) if t_from_s - 1e-9 <= times[i] <= t_to + 1e-9]
+        if not idx:
+            raise InputError(f"no frame of {path} between {t_from_s:g} and {t_to:g} s",
+                             "--from/--to", "give a window inside the run's frames")
+        h = geom.inlet_height_m
+        ds = slab_m or max(geom.width_m / 5.0, 4.0 * tow.segment_length_m)
+        edges = np.arange(0.0, h + 1e-12, ds)  # s from the inlet's top down to the bend
+        mass = np.zeros(len(edges) - 1)
+        tsum, tn = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
+        for i in idx:
+            fr = read_frame(f, i)
+            pos, ang = fr["position_m"], fr["angle_rad"]
+            pts = sample_points(pos, ang, tow.segment_length_m, POINTS_PER_SEGMENT)
+            s, _ = geom.centreline_coords(pts, **AS_BUILT)
+            ok = np.isfinite(s) & (s < h)
+            mass += np.histogram(s[ok], bins=edges)[0] * (tow.segment_mass_kg
+                                                         / POINTS_PER_SEGMENT)
+            sc, _ = geom.centreline_coords(pos, **AS_BUILT)
+            okc = np.isfinite(sc) & (sc < h)
+            k = np.clip(np.searchsorted(edges, sc[okc]) - 1, 0, len(tn) - 1)
+            np.add.at(tsum, k, fr["thickness_m"][okc])
+            np.add.at(tn, k, 1.0)
     rho = mass / len(idx) / (geom.width_m * ds * geom.depth_m)
     s_top = column_top_s(edges, rho)
     top = h - s_top  # the column's top, above the bend centre
@@ -173,23 +184,23 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     sig_mid = 0.5 * (sig_edges[k:-1] + sig_edges[k + 1:])
     z_mid = 0.5 * (edges[first:-1] + edges[first + 1:]) - s_top
     r = rho[first:]
-    web = _web_pressure(rd.tow_attrs, np.divide(tsum, tn, out=np.full_like(tsum, np.nan),
+    web = _web_pressure(tow_attrs, np.divide(tsum, tn, out=np.full_like(tsum, np.nan),
                                                 where=tn > 0)[first:])
     law = prm.density
     cur = law(sig_mid)
     out = {
-        "run": path, "frames": len(idx), "t_from_s": float(rd.time_s[idx[0]]),
-        "t_to_s": float(rd.time_s[idx[-1]]), "column_top_m": top, "slab_m": ds,
+        "run": path, "frames": len(idx), "t_from_s": float(times[idx[0]]),
+        "t_to_s": float(times[idx[-1]]), "column_top_m": top, "slab_m": ds,
         "K": prm.K, "wall_friction": prm.wall_friction,
         "depth_m": z_mid.tolist(), "rho_kg_per_m3": r.tolist(), "sigma_Pa": sig_mid.tolist(),
         "web_Pa": [None if not np.isfinite(v) else float(v) for v in web],
         "current": {**law.as_dict(),
                     "rms_kg_per_m3": float(np.sqrt(np.mean((cur - r) ** 2)))},
-        "web": rd.tow_attrs.get("web", "rigid"),
+        "web": tow_attrs.get("web", "rigid"),
     }
     # the densest the chain can pack: no voids at its thinnest (the web's floor)
-    floor = float(rd.tow_attrs.get("web_min_thickness_m", rd.tow_attrs["thickness_m"])) \
-        if rd.tow_attrs.get("web") == "compressible" else float(rd.tow_attrs["thickness_m"])
+    floor = float(tow_attrs.get("web_min_thickness_m", tow_attrs["thickness_m"])) \
+        if tow_attrs.get("web") == "compressible" else float(tow_attrs["thickness_m"])
     out["rho_max_kg_per_m3"] = tow.segment_mass_kg / tow.segment_length_m / (
         floor * geom.depth_m)
     try:
