@@ -63,3 +63,20 @@ def test_jbox_analyse_reports_it_for_a_level_controlled_run(tmp_path):
     out2 = str(tmp_path / "plain.h5")
     execute(load_model(write_scenario(tmp_path, SMALL, "p.toml"), sim_time_s=0.5), out2)
     assert "no level control" in analyse_run(out2, ["level_hold"])["level_hold"]["reason"]
+
+
+def test_ratio_windows_show_a_box_that_stores_then_gives_back():
+    """A box that stores 0.05 m/s for 30 s, then gives it back for 30 s: V / U 0.9 in the
+    first two 15 s windows and 1.1 in the next two, whose 60 s mean is 1.0."""
+    from plaiting.analysis.level_hold import ratio_windows
+
+    u = 0.5
+    t = np.linspace(100.0, 160.0, 6001)
+    stored = 30.0 + np.where(t < 130.0, 0.05 * (t - 100.0), 1.5 - 0.05 * (t - 130.0))
+    w = ratio_windows(t, stored, u, 100.0)
+    assert [round(x["from_s"]) for x in w] == [100, 115, 130, 145]
+    assert [x["nip_ratio"] for x in w] == pytest.approx([0.9, 0.9, 1.1, 1.1])
+    lv = np.full_like(t, 0.06)
+    r = level_hold(t, lv, np.full_like(t, u), u, 0.06, series_t_s=t, stored_m=stored)
+    assert len(r["nip_ratio_windows"]) == 4
+    assert ratio_windows(t, stored, 0.0, 100.0) == []

@@ -14,7 +14,11 @@ nip_speed_m_per_s, one row per reading):
   (``level_std_m``) and the share of readings within ``LEVEL_TOL_M`` (1 cm) of the target;
   ``level_held``: |mean level - target| <= LEVEL_TOL_M;
 - ``stored_drift_m_per_s``: the rate the tow in the box grows (fed minus pulled, from the
-  run's series), 0 at a steady state.
+  run's series), 0 at a steady state;
+- ``nip_ratio_windows``: V / U over consecutive ``RATIO_WINDOW_S`` (15 s) windows from the
+  first reading to the end, from the tow in the box: 1 - (its change) / (U x the window).
+  A box still settling after its fill stores or gives back tow for a minute or more, which
+  one 60 s mean can straddle; the windows show the swing.
 
 Arrays in are (n,); nothing here reads files (:func:`level_hold` takes the table's columns).
 """
@@ -29,6 +33,7 @@ V_TOL = 0.03  # |V / U - 1| for V = U
 LEVEL_TOL_M = 0.01  # |level - target| for a held level
 WINDOW_S = 60.0
 BLOCK_S = 5.0
+RATIO_WINDOW_S = 15.0
 
 
 def level_hold(t_s, level_m, nip_m_per_s, feed_m_per_s: float, target_m: float,
@@ -68,7 +73,29 @@ def level_hold(t_s, level_m, nip_m_per_s, feed_m_per_s: float, target_m: float,
         w = ts >= out["from_s"]
         if w.sum() > 1 and np.ptp(ts[w]) > 0:
             out["stored_drift_m_per_s"] = float(np.polyfit(ts[w], sm[w], 1)[0])
+        out["nip_ratio_windows"] = ratio_windows(ts, sm, feed_m_per_s, float(t[0]))
     return out
 
 
-__all__ = ["level_hold", "V_TOL", "LEVEL_TOL_M", "WINDOW_S"]
+def ratio_windows(series_t_s, stored_m, feed_m_per_s: float, from_s: float,
+                  window_s: float = RATIO_WINDOW_S) -> list[dict]:
+    """V / U over consecutive windows of ``window_s`` from ``from_s`` (s) to the series' end,
+    from the tow in the box ``stored_m`` (m) at times ``series_t_s`` (s), both (m,): each
+    ``{"from_s", "to_s", "nip_ratio"}``, the last window as long as the series allows (at
+    least half a window)."""
+    ts, sm = np.asarray(series_t_s, np.float64), np.asarray(stored_m, np.float64)
+    out = []
+    a = from_s
+    while feed_m_per_s > 0 and len(ts) and a + 0.5 * window_s <= ts[-1] + 1e-9:
+        b = min(a + window_s, float(ts[-1]))
+        i, j = np.searchsorted(ts, [a - 1e-9, b + 1e-9])
+        j -= 1
+        if j > i and ts[j] > ts[i]:
+            dt = ts[j] - ts[i]
+            out.append({"from_s": float(ts[i]), "to_s": float(ts[j]),
+                        "nip_ratio": float(1.0 - (sm[j] - sm[i]) / (feed_m_per_s * dt))})
+        a += window_s
+    return out
+
+
+__all__ = ["level_hold", "ratio_windows", "V_TOL", "LEVEL_TOL_M", "WINDOW_S"]
