@@ -35,7 +35,9 @@ import sys
 import numpy as np
 
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
+from dem.web import WebLaw
 from plaiting.errors import InputError
+from plaiting.model1d.density import DensityLaw
 
 G = STANDARD_GRAVITY_M_PER_S2
 
@@ -73,7 +75,7 @@ def fit_saturating(p_Pa: np.ndarray, rho_kg_per_m3: np.ndarray,
         raise ValueError("need at least 3 slabs at different stresses")
 
     def law(x, r0, r1, pc):
-        return r0 + (r1 - r0) * -np.expm1(-np.maximum(x, 0.0) / pc)
+        return DensityLaw("saturating", r0, r1, pc)(x)
 
     top = float(rho_max_kg_per_m3)
     guess = [float(r.min()), min(float(r.max()), top * (1 - 1e-6)), float(np.median(p))]
@@ -103,13 +105,16 @@ def column_top_s(edges_m: np.ndarray, rho_kg_per_m3: np.ndarray) -> float:
     return float(mid[j - 1] + (half - r0) / (r1 - r0) * (mid[j] - mid[j - 1]))
 
 
-def _web_pressure(tow_attrs: dict, thickness_m: np.ndarray) -> np.ndarray:
-    """The web law inverted (Pa) on mean thicknesses (k,); NaN for a rigid run."""
+def _web_pressure(tow_attrs: dict, depth_m: float, thickness_m: np.ndarray) -> np.ndarray:
+    """The run's web law inverted (Pa) on mean thicknesses (k,); NaN for a rigid run."""
     if tow_attrs.get("web") != "compressible":
         return np.full(len(thickness_m), np.nan)
-    t0, p0 = float(tow_attrs["thickness_m"]), float(tow_attrs["web_p0_Pa"])
-    t = np.clip(np.asarray(thickness_m, float), 1e-12, t0)
-    return p0 * ((t0 / t) ** 3 - 1.0)
+    a = tow_attrs
+    law = WebLaw(float(a["thickness_m"]), float(a["web_min_thickness_m"]),
+                 float(a["web_p0_Pa"]), float(a["web_set_kept"]), depth_m,
+                 float(a["web_smoothing_s"]), float(a["web_update_interval_s"]))
+    return law.pressure_for(np.clip(np.asarray(thickness_m, float), 1e-12,
+                                    law.loose_thickness_m))
 
 
 def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
@@ -124,7 +129,8 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     packed without voids at its thinnest), ``K``, ``wall_friction``, ``frames``."""
     from dem.io.reader import RunFileError, open_run, resolve
     from dem.io.runfile import read_frame
-    from plaiting.analysis.common import POINTS_PER_SEGMENT, TowShape, sample_points
+    from plaiting.analysis.common import TowShape
+    from plaiting.analysis.density import mass_along_centreline
     from plaiting.geometry import AS_BUILT, JBoxGeometry
     from plaiting.model1d.params import params_from_scenario
     from plaiting.scenario import stored_tables, validate
@@ -158,11 +164,7 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
         for i in idx:
             fr = read_frame(f, i)
             pos, ang = fr["position_m"], fr["angle_rad"]
-            pts = sample_points(pos, ang, tow.segment_length_m, POINTS_PER_SEGMENT)
-            s, _ = geom.centreline_coords(pts, **AS_BUILT)
-            ok = np.isfinite(s) & (s < h)
-            mass += np.histogram(s[ok], bins=edges)[0] * (tow.segment_mass_kg
-                                                         / POINTS_PER_SEGMENT)
+            mass += mass_along_centreline(pos, ang, geom, tow, edges)  # edges end at h
             sc, _ = geom.centreline_coords(pos, **AS_BUILT)
             okc = np.isfinite(sc) & (sc < h)
             k = np.clip(np.searchsorted(edges, sc[okc]) - 1, 0, len(tn) - 1)
@@ -184,7 +186,7 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     sig_mid = 0.5 * (sig_edges[k:-1] + sig_edges[k + 1:])
     z_mid = 0.5 * (edges[first:-1] + edges[first + 1:]) - s_top
     r = rho[first:]
-    web = _web_pressure(tow_attrs, np.divide(tsum, tn, out=np.full_like(tsum, np.nan),
+    web = _web_pressure(tow_attrs, geom.depth_m, np.divide(tsum, tn, out=np.full_like(tsum, np.nan),
                                                 where=tn > 0)[first:])
     law = prm.density
     cur = law(sig_mid)
