@@ -75,7 +75,10 @@ def test_lever_check_of_run_files_and_its_one_line_errors(tmp_path):
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     assert set(res["figures"]) == set(TOLERANCES)
-    for name in ("pull_force_N", "stored_m", "nip_ratio", "bottom_kg_per_m3"):
+    # a 12 s run of the small box has no outlet bed yet: what needs one is unmeasured
+    assert set(res["unmeasured"]) <= {"tilt_mass_deg", "tilt_grid_deg", "level_m",
+                                      "outlet_gap", "bend_gap"}, res["unmeasured"]
+    for name in ("pull_force_N", "stored_m", "nip_ratio", "bottom_kg_per_m3", "bend_outer_N"):
         assert res["figures"][name]["full"]["mean"] is not None, name
     assert res["full"][0]["cost"]["sim_s_per_wall_h"] > 0
     for bad, what in ((runs[0], "has no window"), (f"{runs[0]}@30:40", "frames in"),
@@ -83,3 +86,38 @@ def test_lever_check_of_run_files_and_its_one_line_errors(tmp_path):
         r = subprocess.run(cmd + ["--full", bad, "--cheap", f"{runs[1]}@0:12"],
                            capture_output=True, text=True)
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and what in r.stderr, r.stderr
+
+
+def test_the_walls_load_is_recorded_per_frame_and_balances_the_contacts(tmp_path):
+    """/frames/wall_load_N holds each part's normal and shear load at the frame's step: the
+    same as dem.wall_load over that step's contacts, recorded with the run (a run with
+    contacts), and zero on parts no tow touches; frame_series carries it."""
+    import h5py
+    import numpy as np
+    from conftest import SMALL_LEVEL, write_scenario
+
+    from dem.io.runfile import read_contacts, read_wall_load
+    from dem.wall_load import frame_wall_load
+    from plaiting.sim.run_loop import execute, load_model
+    from plaiting.sweep.entry import frame_series
+
+    scn = write_scenario(tmp_path, SMALL_LEVEL + "\n[outputs]\ncontacts = true\n")
+    out = str(tmp_path / "r.h5")
+    execute(load_model(scn, sim_time_s=4.0), out)
+    with h5py.File(out, "r") as f:
+        load = read_wall_load(f)
+        n = f["frames/time_s"].shape[0]
+        assert set(load) == {ds for ds in f["geometry/walls"]}
+        parts = {name: int(ds.attrs["part_index"]) for name, ds in f["geometry/walls"].items()}
+        k = n - 1
+        c = read_contacts(f, k)
+        want = frame_wall_load({"a": c["a"], "b": c["b"], "normal": c["normal"],
+                                "force_N": c["force_N"]}, max(parts.values()) + 1)
+        for name, i in parts.items():
+            assert load[name].shape == (n, 2)
+            # the file's contacts are float32: agreement to their precision
+            np.testing.assert_allclose(load[name][k], want[i], rtol=1e-4, atol=1e-5)
+        touched = [name for name in parts if abs(load[name][k, 0]) > 1e-9]
+        assert touched, "some wall carries the tow"
+        fs = frame_series(f)
+    assert len(fs["bend_outer_normal_N"]) == n

@@ -35,6 +35,10 @@ Layout, ``schema_version`` 3 (all SI; readable with plain h5py and nothing else)
                             /tow attrs thickness_m thick (:func:`frame_thickness`)
     /frames/<stat>          (F,) float64 per-frame solver health: joint_gap_max_m,
                             overlap_p99_m, overlap_max_m, n_contacts
+    /frames/wall_load_N     (F, P, 2) float64 (where the run has walls; files made before
+                            it lack it): the normal and shear force the tow puts on each
+                            of the P wall parts (row = part_index) over the frame's step
+                            (:mod:`dem.wall_load`; :func:`read_wall_load`)
     /contacts/ (optional)   per-frame contacts, ragged like frames: start, count (F,); a, b
                             (C,) int32 (segment id, or -1 - wall part_index for a wall);
                             point_m (C, 2), normal (C, 2) (from a to b), force_N (C, 2)
@@ -194,6 +198,9 @@ class RunFileWriter:
         _extendable(fr, "velocity_m_per_s", (2,), np.float32, 16384)
         if with_thickness:
             _extendable(fr, "thickness_m", (), np.float32, 16384)
+        if walls:
+            _extendable(fr, "wall_load_N", (max(w.index for w in walls) + 1, 2), np.float64,
+                        256)
         for name in FRAME_STATS:
             _extendable(fr, name, (), np.float64, 256)
         self.contacts = None
@@ -316,9 +323,11 @@ class RunFileWriter:
         stats: dict,
         contacts: dict | None = None,
         thickness_m: np.ndarray | None = None,
+        wall_load_N: np.ndarray | None = None,
     ) -> None:
         """Append one frame: ids (n,), positions (n, 2), angles (n,), velocities (n, 2),
-        and thicknesses (n,) where the file has /frames/thickness_m."""
+        thicknesses (n,) where the file has /frames/thickness_m, and the walls' load (P, 2)
+        where it has /frames/wall_load_N (NaN when not given)."""
         fr = self.frames
         n = len(seg_id)
         _append(fr["time_s"], np.array([time_s]))
@@ -331,6 +340,10 @@ class RunFileWriter:
         _append(fr["velocity_m_per_s"], np.asarray(velocity_m_per_s, np.float32).reshape(n, 2))
         if "thickness_m" in fr:
             _append(fr["thickness_m"], np.asarray(thickness_m, dtype=np.float32).reshape(n))
+        if "wall_load_N" in fr:
+            shape = (1, *fr["wall_load_N"].shape[1:])
+            _append(fr["wall_load_N"], np.full(shape, np.nan) if wall_load_N is None else
+                    np.asarray(wall_load_N, np.float64).reshape(shape))
         for name in FRAME_STATS:
             _append(fr[name], np.array([float(stats.get(name, np.nan))]))
         self._n_rows += n
@@ -411,6 +424,18 @@ def frame_thickness(f: h5py.File, index: int) -> np.ndarray:
     if "thickness_m" in fr:
         return fr["thickness_m"][s : s + n].astype(np.float64)
     return np.full(n, float(f["tow"].attrs.get("thickness_m", np.nan)))
+
+
+def read_wall_load(f: h5py.File) -> dict[str, np.ndarray] | None:
+    """The walls' load per frame: part name -> (F, 2) normal and shear force (N), from
+    /frames/wall_load_N; None for a file made before it or without walls."""
+    fr = f["frames"]
+    if "wall_load_N" not in fr or "geometry" not in f or "walls" not in f["geometry"]:
+        return None
+    load = fr["wall_load_N"][:]
+    return {name: load[:, int(ds.attrs["part_index"])]
+            for name, ds in f["geometry/walls"].items()
+            if int(ds.attrs["part_index"]) < load.shape[1]}
 
 
 def read_contacts(f: h5py.File, index: int) -> dict | None:

@@ -34,6 +34,7 @@ import math
 import numba
 import numpy as np
 
+from dem.wall_load import wall_forces  # noqa: F401 (the analysers' name for it)
 from plaiting.geometry import AS_BUILT, JBoxGeometry
 
 
@@ -216,29 +217,3 @@ def _grid_list(a: np.ndarray):
     return [
         [v if math.isfinite(v) else None for v in row] for row in np.asarray(a).tolist()
     ] if np.ndim(a) == 2 else [v if math.isfinite(v) else None for v in np.asarray(a).tolist()]
-
-
-def wall_forces(a, b, normal, force, n_parts: int) -> np.ndarray:
-    """Force on each wall part in one frame: (n_parts, 5) rows (fx, fy, normal, shear, count).
-
-    a, b (C,) ids (wall = -1 - part); normal (C, 2) from a to b; force (C, 2) N on b by a.
-    """
-    a = np.asarray(a, np.int64)
-    b = np.asarray(b, np.int64)
-    n = np.asarray(normal, np.float64).reshape(-1, 2)
-    f = np.asarray(force, np.float64).reshape(-1, 2)
-    out = np.zeros((n_parts, 5))
-    for wall_is_b, ids in ((True, b), (False, a)):
-        m = ids < 0
-        part = -1 - ids[m]
-        ok = part < n_parts
-        part = part[ok]
-        fm, nm = f[m][ok], n[m][ok]
-        fw = fm if wall_is_b else -fm  # force on the wall
-        n_in = nm if wall_is_b else -nm  # normal pointing into the wall
-        fn = np.sum(fw * n_in, axis=1)
-        t = np.stack([-n_in[:, 1], n_in[:, 0]], axis=1)
-        ft = np.sum(fw * t, axis=1)
-        for c, vals in enumerate((fw[:, 0], fw[:, 1], fn, ft, np.ones(len(part)))):
-            np.add.at(out[:, c], part, vals)
-    return out

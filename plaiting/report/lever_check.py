@@ -18,11 +18,15 @@ bend_gap            bend inner wall's share in a gap                 0.10
 pull_force_N        pull force, mean over the frame's interval (N)   15 %
 stored_m            tow in the box, fed - pulled (m)                 10 %
 bottom_kg_per_m3    bulk density at the bottom of the J (kg/m^3)     10 %
+bend_inner_N        normal load on the bend's inner wall (N)         15 %
+bend_outer_N        normal load on the bend's outer wall (N)         15 %
 ==================  ===============================================  ==================
 
 The tolerances are the product's: 1.5 deg is the change in the mean tilt the sweeps are built
 to tell; 1 cm and 3 % are level control's own bands (``analysis.level_hold``); a tenth of a
 wall for the gaps; the relative ones are what the 1D model and the residence time can bear.
+The bend walls' loads need run files that record them (``/frames/wall_load_N``); without,
+they are ``unmeasured`` and left out of the verdict.
 
 Each run's figure is the mean of 5 s block means over its window, with the blocks' standard
 error (time noise). Several runs on one side (seeds) are pooled by the mean of their means,
@@ -35,8 +39,9 @@ difference d = cheap - full and its standard error s (the sides' in quadrature):
 - ``unresolved``: neither; ``more_time`` is then the factor of simulated time (or seeds) by
   which s must shrink as 1/sqrt(time) for the interval to fit inside the band, when |d| < tol.
 
-The cheap scene stands for the full one when every figure agrees. Cost: simulated seconds per
-wall hour and segments of each run (the run file's wall time covers the whole run).
+The cheap scene stands for the full one when every measured figure agrees. Cost: simulated
+seconds per wall hour and segments of each run (the run file's wall time covers the whole
+run).
 
     python -m plaiting.report.lever_check --full A.h5@180:240 [B.h5@...] \
         --cheap C.h5@260:320 [...] [--json]
@@ -69,6 +74,8 @@ TOLERANCES = {
     "pull_force_N": (0.15, "rel", "N"),
     "stored_m": (0.10, "rel", "m"),
     "bottom_kg_per_m3": (0.10, "rel", "kg/m^3"),
+    "bend_inner_N": (0.15, "rel", "N"),
+    "bend_outer_N": (0.15, "rel", "N"),
 }
 DENSITY_EVERY = 4  # bottom density from every 4th frame of the window (a full read per frame)
 
@@ -167,6 +174,10 @@ def run_figures(path: str, t0: float, t1: float) -> dict:
             "pull_force_N": (float_array(fs["pull_force_N"]) if "pull_force_N" in fs
                              else None),
             "stored_m": stored[k],
+            "bend_inner_N": (float_array(fs["bend_inner_normal_N"])
+                             if "bend_inner_normal_N" in fs else None),
+            "bend_outer_N": (float_array(fs["bend_outer_normal_N"])
+                             if "bend_outer_normal_N" in fs else None),
         }
         idx = np.flatnonzero(win)
         bottom = _bottom_density(f, idx)
@@ -229,8 +240,10 @@ def compare(full_runs: list[dict], cheap_runs: list[dict]) -> dict:
     rows = {name: {"full": f[name], "cheap": c[name], "tolerance": tol, "kind": kind,
                    **verdict(f[name], c[name], tol, kind)}
             for name, (tol, kind, _) in TOLERANCES.items()}
-    stands = all(r["verdict"] == "agrees" for r in rows.values())
-    return {"full": full_runs, "cheap": cheap_runs, "figures": rows, "stands_for_full": stands}
+    measured = [r for r in rows.values() if r["verdict"] != "unmeasured"]
+    stands = bool(measured) and all(r["verdict"] == "agrees" for r in measured)
+    return {"full": full_runs, "cheap": cheap_runs, "figures": rows, "stands_for_full": stands,
+            "unmeasured": [k for k, r in rows.items() if r["verdict"] == "unmeasured"]}
 
 
 def _g(x, fmt="{:.4g}") -> str:
@@ -258,9 +271,11 @@ def markdown(res: dict) -> str:
             f"{_g(r['cheap']['mean'])} ± {_g(r['cheap']['se'], '{:.2g}')} | "
             f"{_g(r['diff'], '{:+.3g}')} ± {_g(r['se'], '{:.2g}')} | "
             f"± {_g(r['band'], '{:.3g}')} {unit} | {r['verdict']}{more}{one} |")
-    lines += ["", "The cheap scene stands for the full one (every figure agrees)."
+    lines += ["", "The cheap scene stands for the full one (every measured figure agrees)."
               if res["stands_for_full"] else "The cheap scene does not yet stand for the full "
-              "one: not every figure agrees."]
+              "one: not every measured figure agrees."]
+    if res["unmeasured"]:
+        lines.append("Not measured on these runs: " + ", ".join(res["unmeasured"]) + ".")
     return "\n".join(lines)
 
 

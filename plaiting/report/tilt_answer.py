@@ -7,8 +7,10 @@ standard error from 5 s block means and the 95 % interval (:func:`block_mean_se`
 spread per frame, the share of frames beyond 5 degrees, and the drift (the slope of the block
 means against time, with its standard error). Then what the tilt (the mass-surface estimate,
 the least noisy line) goes with, frame by frame: the inner-wall gap of the outlet, the bed's
-level, the pull force, the nip speed, the arm position, and the arm's sweep phase
-(:mod:`plaiting.analysis.tilt_companions`; intervals on the effective number of frames).
+level, the pull force, the nip speed, the arm position, the bend walls' normal loads and
+the inner wall's share of them (run files that record the walls' load), and the arm's sweep
+phase (:mod:`plaiting.analysis.tilt_companions`; intervals on the effective number of
+frames).
 Several runs (seeds) are pooled by their per-run means (mean of means, t interval over runs).
 
     python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--from T] [--to T] [--json]
@@ -78,6 +80,20 @@ def _window(f, t_from, t_to):
     return (t >= lo - 1e-9) & (t <= hi + 1e-9), lo, hi
 
 
+def bend_wall_series(fs: dict, win: np.ndarray) -> dict[str, np.ndarray]:
+    """The bend walls' normal loads (N) per frame of the window, and the inner wall's share of
+    the two (``bend_inner_share``), from :func:`plaiting.sweep.entry.frame_series`'s output
+    ``fs``; empty for a run file without the walls' load."""
+    if "bend_inner_normal_N" not in fs or "bend_outer_normal_N" not in fs:
+        return {}
+    inner = float_array(fs["bend_inner_normal_N"])[win]
+    outer = float_array(fs["bend_outer_normal_N"])[win]
+    tot = inner + outer
+    share = np.divide(inner, tot, out=np.full_like(tot, np.nan), where=tot > 0)
+    return {"bend_inner_normal_N": inner, "bend_outer_normal_N": outer,
+            "bend_inner_share": share}
+
+
 def run_answer(path: str, t_from: float | None = None, t_to: float | None = None) -> dict:
     """The tilt answer of one run file (module docstring) as a dict."""
     from dem.io.reader import open_run
@@ -102,14 +118,15 @@ def run_answer(path: str, t_from: float | None = None, t_to: float | None = None
                               if "nip_speed_m_per_s" in fs else None),
         "arm_x_m": float_array(fs.get("arm_x_m"))[win] if "arm_x_m" in fs else None,
     }
+    comp_series.update(bend_wall_series(fs, win))
     comp_series = {k: v for k, v in comp_series.items() if v is not None and len(v) == len(t)}
     period = float(scn.get("emitter", {}).get("period_s") or 0.0)
     return {"run": path, "from_s": float(lo), "to_s": float(hi), "estimators": est,
             "companions": companions(tilt, comp_series),
             "arm_phase": phase_correlation(t, tilt, period) if period else None,
-            "means": {"bed_level_m": float(np.nanmean(comp_series["bed_level_m"])),
-                      "inner_gap_fraction_of_outlet": float(np.nanmean(
-                          comp_series["inner_gap_fraction_of_outlet"]))}}
+            "means": {k: float(np.nanmean(comp_series[k])) for k in
+                      ("bed_level_m", "inner_gap_fraction_of_outlet", "bend_inner_normal_N",
+                       "bend_outer_normal_N", "bend_inner_share") if k in comp_series}}
 
 
 def pooled(answers: list[dict]) -> dict:

@@ -34,6 +34,7 @@ from dem.io.diskspace import DiskFullError, ensure_free, is_disk_full
 from dem.io.lock import writer_lock
 from dem.io.runfile import RunFileWriter, WallPolyline
 from dem.triggers import AfterPeriod, EveryInterval, EverySteps
+from dem.wall_load import frame_wall_load
 from dem.web import contact_overlap_fractions
 from plaiting.geometry import WALL_PARTS
 from plaiting.provenance import versions
@@ -555,10 +556,13 @@ def _write_frame(scene: Scene, writer: RunFileWriter, guards: GuardState, series
     ensure_free(os.path.dirname(os.path.abspath(writer.tmp_path)), writer.bytes_bound(
         len(snap["seg_id"]), len(series["time_s"]), len(tow["laid_time_s"]),
         len(contacts["a"]) if contacts else 0), "the next frame")
+    load = None
+    if "wall_load_N" in writer.frames:
+        load = frame_wall_load(con, writer.frames["wall_load_N"].shape[1])
     writer.write_frame(t, step, snap["seg_id"], snap["position_m"], snap["angle_rad"],
                        snap["velocity_m_per_s"], stats, contacts,
                        thickness_m=scene.web.thickness_of(snap["seg_id"])
-                       if scene.web is not None else None)
+                       if scene.web is not None else None, wall_load_N=load)
     writer.write_tow(**tow)
     writer.append_series(series)
     writer.f.attrs["guards"] = json.dumps(guards.summary())

@@ -24,7 +24,8 @@ survives the run file being deleted:
   tilt and level of the outlet bed, NaN -> null where none is measured), ``inner_gap``
   (``t_s``, ``fraction_of_outlet``, ``fraction_of_bend``, ``max_m``), ``frames`` (``t_s`` of
   every frame; over the interval up to each frame: mean ``pull_force_N`` and
-  ``nip_speed_m_per_s`` from the pulled length; at the frame: ``arm_x_m``, ``n_segments``),
+  ``nip_speed_m_per_s`` from the pulled length; at the frame: ``arm_x_m``, ``n_segments`` and,
+  where the run file has the walls' load, ``<part>_normal_N`` and ``<part>_shear_N``),
   and the controllers' logs as the run file holds them (``level_control``: time, level, nip
   speed; ``controller``: time, measured tilt, speed ratio) where the run had them.
 
@@ -101,13 +102,21 @@ def same_code(made_by: dict, now: dict) -> bool:
 
 
 def frame_series(f) -> dict:
-    """Per-frame pull force, nip speed, arm position and segment count of an open run file.
+    """Per-frame pull force, nip speed, arm position, segment count and the walls' load of
+    an open run file.
 
     The run loop logs ``/series`` every step; a frame's pull force is the mean over the steps
-    since the previous frame (N), its nip speed the pulled length over that time (m/s).
+    since the previous frame (N), its nip speed the pulled length over that time (m/s). The
+    walls' load, where the file has it (``/frames/wall_load_N``): ``<part>_normal_N`` and
+    ``<part>_shear_N`` of each wall part at the frame's step (:mod:`dem.wall_load`).
     """
+    from dem.io.runfile import read_wall_load
+
     t_fr = f["frames/time_s"][:].astype(np.float64)
     out = {"t_s": float_list(t_fr)}
+    for part, load in (read_wall_load(f) or {}).items():
+        out[f"{part}_normal_N"] = float_list(load[:, 0])
+        out[f"{part}_shear_N"] = float_list(load[:, 1])
     s = f["series"] if "series" in f else None
     if s is None or "time_s" not in s or not len(t_fr) or not s["time_s"].shape[0]:
         return out
