@@ -148,6 +148,40 @@ def test_a_rigid_state_forks_into_a_compressible_web(original, tmp_path):
     load_model(scn)
 
 
+def _with_plastic(text: str, **tow) -> str:
+    raw = tomllib.loads(text)
+    raw["tow"].update({"model": "plastic", "bend_yield_torque_N_m": 1e-6, **tow})
+    return tomli_w.dumps(raw)
+
+
+def test_an_elastic_state_forks_into_a_plastic_tow(original, tmp_path):
+    """The plastic set may be switched on at a fork: the state's hinges start unyielded at
+    their crimp and take a set where loaded past yield; the plastic state then refuses an
+    elastic tow, and goes on under other yields."""
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    with h5py.File(out) as f:
+        rest0 = f["tow/rest_angle_rad"][:]  # the elastic run: every hinge at its crimp
+    scn = write_scenario(tmp_path, _with_plastic(_with_run(
+        LEVEL, checkpoint_interval_s=0.5, keep_states=True, start_state=src,
+        sim_time_s=1.0)))
+    pl = str(tmp_path / "p.h5")
+    execute(load_model(scn), pl)
+    with h5py.File(pl) as f:
+        rest = f["tow/rest_angle_rad"][:]
+        assert f.attrs["start_time_s"] == pytest.approx(1.0)
+    n = min(len(rest0), len(rest))
+    moved = np.abs(rest[1:n] - rest0[1:n]) > 1e-6  # joint 0 has no hinge
+    assert moved.mean() > 0.1, moved.mean()  # loaded past a tiny yield: a set is taken
+    plastic_state = state.kept_states(pl)[1.5]
+    scn = write_scenario(tmp_path, _with_run(LEVEL, start_state=plastic_state), "e.toml")
+    with pytest.raises(InputError, match="tow is plastic.*this tow is elastic"):
+        load_model(scn)
+    scn = write_scenario(tmp_path, _with_plastic(_with_run(LEVEL, start_state=plastic_state),
+                                                 bend_yield_torque_N_m=1e-3), "q.toml")
+    load_model(scn)
+
+
 def test_cli_refuses_a_foreign_state_with_one_line_and_touches_no_output(original, tmp_path):
     _, _, out = original
     src = state.kept_states(out)[1.0]

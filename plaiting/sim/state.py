@@ -27,7 +27,10 @@ pickles by version). The compressible web's law is the one part of ``[tow]`` a f
 change: a rigid state's capsules start as the loose web (``tow.thickness_m`` = t_0, which
 must match) and thin under their load from t0 on; a compressible state's thicknesses and
 sets go on under the new law; a compressible state is refused for a rigid tow (its thinned
-segments would stay thin).
+segments would stay thin). Likewise the plastic set (``tow.model`` and its yield keys): an
+elastic state forks into a plastic tow, every hinge starting unyielded at its crimp's rest
+angle; a plastic state's set goes on under new yield torques; a plastic state is refused for
+an elastic tow (its hinges' set would be forgotten).
 
 File layout (``.jbxstate``): a first line ``JBOXSTATE 1``, a line of JSON (the header:
 time, step, dt, seed, segments, the ``[jbox]`` and ``[tow]`` tables it was made with, the
@@ -69,6 +72,10 @@ SHIPPED = "plaiting.states"  # package holding the shipped states, by name
 # compressible, or change the law of a compressible one; everything else in [tow] must match
 WEB_LAW_KEYS = frozenset({"web", "web_min_thickness_m", "web_p0_Pa", "web_set_kept",
                           "web_smoothing_s", "web_update_interval_s"})
+# [tow] keys of the plastic set: an elastic state may fork into a plastic tow (its hinges start
+# unyielded), a plastic one may change its yields; a plastic state cannot fork elastic
+PLASTIC_KEYS = frozenset({"model", "crimp_yield_torque_N_m", "bend_yield_torque_N_m",
+                          "plastic_relaxation_s"})
 FORK_STREAM = 7  # salt of a fork's reseeded streams (distinct from the run's own 1 and 2)
 
 
@@ -176,8 +183,8 @@ def check_compatible(head: dict, model, path: str, current_versions: dict) -> No
     tables = _scenario_tables(_model_toml(model))
     for section in ("jbox", "tow"):
         have, want = head.get(section, {}), tables.get(section, {})
-        if section == "tow":  # the web's law may change at a fork (checked below)
-            have, want = ({k: v for k, v in t.items() if k not in WEB_LAW_KEYS}
+        if section == "tow":  # the web's law and the set may change at a fork (below)
+            have, want = ({k: v for k, v in t.items() if k not in WEB_LAW_KEYS | PLASTIC_KEYS}
                           for t in (have, want))
         key = first_difference(have, want, section_defaults(section))
         if key is not None:
@@ -191,10 +198,16 @@ def check_compatible(head: dict, model, path: str, current_versions: dict) -> No
         raise InputError("the start state's web is compressible (its segments are thinned "
                          "under load), this tow is rigid", where, "set tow.web = "
                          "\"compressible\", or start from a state made with a rigid web")
+    parts = dict(head.get("parts", {}))
+    if parts.get("plastic") and model.plastic is None:
+        raise InputError("the start state's tow is plastic (its hinges keep a set), this tow "
+                         "is elastic", where, "set tow.model = \"plastic\", or start from a "
+                         "state made with an elastic tow")
+    parts["plastic"] = model.plastic is not None  # an elastic state may fork plastic
     want_parts = {"emitter": model.arm is not None and model.chain is not None,
                   "puller": model.puller is not None and model.chain is not None,
                   "plastic": model.plastic is not None}
-    key = first_difference(head.get("parts", {}), want_parts)
+    key = first_difference(parts, want_parts)
     if key is not None:
         raise InputError(f"the start state has {'a' if head['parts'].get(key) else 'no'} "
                          f"{key}, this scenario {'has' if want_parts[key] else 'has none'}",
@@ -307,6 +320,14 @@ def _apply(scene, model, k0: int, same_seed: bool):
             scene.web = WebState(model.web, model.chain.segment_length_m)
         else:  # the thicknesses and sets go on under the new law
             scene.web.law = model.web
+    if model.plastic is not None:  # an elastic state's hinges start unyielded
+        pd = model.plastic
+        if scene.hinges is None:
+            scene.hinges = pd.state(model.crimp, model.chain)
+        else:  # the set goes on under the new yields
+            h = scene.hinges
+            h.yield_crease, h.yield_soft, h.relaxation_s = (
+                float(pd.yield_crease_N_m), float(pd.yield_soft_N_m), float(pd.relaxation_s))
     return scene
 
 
