@@ -120,16 +120,23 @@ def _with_web(text: str, **tow) -> str:
     return tomli_w.dumps(raw)
 
 
+def _fork_of_1s(original, tmp_path, with_tow, name: str) -> str:
+    """A 1 s run from the original's state at 1.0 s, its [tow] changed by ``with_tow``
+    (states kept every 0.5 s); returns the run file."""
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    scn = write_scenario(tmp_path, with_tow(_with_run(
+        LEVEL, checkpoint_interval_s=0.5, keep_states=True, start_state=src,
+        sim_time_s=1.0)), name + ".toml")
+    run = str(tmp_path / (name + ".h5"))
+    execute(load_model(scn), run)
+    return run
+
+
 def test_a_rigid_state_forks_into_a_compressible_web(original, tmp_path):
     """The web's law is the one part of [tow] a fork may change: the state's capsules start
     as the loose web and thin under their load; the thinned state then refuses a rigid tow."""
-    _, _, out = original
-    src = state.kept_states(out)[1.0]
-    scn = write_scenario(tmp_path, _with_web(_with_run(
-        LEVEL, checkpoint_interval_s=0.5, keep_states=True, start_state=src,
-        sim_time_s=1.0)))
-    web = str(tmp_path / "w.h5")
-    execute(load_model(scn), web)
+    web = _fork_of_1s(original, tmp_path, _with_web, "w")
     with h5py.File(web) as f:
         i0, n = f["frames/start"][-1], f["frames/count"][-1]
         t = f["frames/thickness_m"][i0:i0 + n]  # the last frame's segments
@@ -158,15 +165,9 @@ def test_an_elastic_state_forks_into_a_plastic_tow(original, tmp_path):
     """The plastic set may be switched on at a fork: the state's hinges start unyielded at
     their crimp and take a set where loaded past yield; the plastic state then refuses an
     elastic tow, and goes on under other yields."""
-    _, _, out = original
-    src = state.kept_states(out)[1.0]
-    with h5py.File(out) as f:
+    with h5py.File(original[2]) as f:
         rest0 = f["tow/rest_angle_rad"][:]  # the elastic run: every hinge at its crimp
-    scn = write_scenario(tmp_path, _with_plastic(_with_run(
-        LEVEL, checkpoint_interval_s=0.5, keep_states=True, start_state=src,
-        sim_time_s=1.0)))
-    pl = str(tmp_path / "p.h5")
-    execute(load_model(scn), pl)
+    pl = _fork_of_1s(original, tmp_path, _with_plastic, "p")
     with h5py.File(pl) as f:
         rest = f["tow/rest_angle_rad"][:]
         assert f.attrs["start_time_s"] == pytest.approx(1.0)
