@@ -108,6 +108,7 @@ def test_tilt_answer_of_a_run_file(tmp_path):
     ans = json.loads(r.stdout)["runs"][0]
     assert set(ans["estimators"]) == {"grid", "mass", "mass_domed"}
     assert "inner_gap_fraction_of_outlet" in ans["companions"]
+    assert "inner_gap_fraction_of_bend" in ans["companions"]
     # the run file records the walls' load: the bend walls are companions, and the inner
     # wall's share of the two is a fraction
     for k in ("bend_inner_normal_N", "bend_outer_normal_N", "bend_inner_share"):

@@ -6,11 +6,11 @@ mass surface, mass surface with a dome term; docs/tilt_estimator.md): the mean t
 standard error from 5 s block means and the 95 % interval (:func:`block_mean_se`), the
 spread per frame, the share of frames beyond 5 degrees, and the drift (the slope of the block
 means against time, with its standard error). Then what the tilt (the mass-surface estimate,
-the least noisy line) goes with, frame by frame: the inner-wall gap of the outlet, the bed's
-level, the pull force, the nip speed, the arm position, the bend walls' normal loads and
-the inner wall's share of them (run files that record the walls' load), and the arm's sweep
-phase (:mod:`plaiting.analysis.tilt_companions`; intervals on the effective number of
-frames).
+the least noisy line) goes with, frame by frame: the inner-wall gap of the outlet and of the
+bend, the bed's level, the pull force, the nip speed, the arm position, the bend walls'
+normal loads and the inner wall's share of them (run files that record the walls' load), and
+the arm's sweep phase (:mod:`plaiting.analysis.tilt_companions`; intervals on the effective
+number of frames).
 Several runs (seeds) are pooled by their per-run means (mean of means, t interval over runs).
 
     python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--from T] [--to T] [--json]
@@ -112,6 +112,8 @@ def run_answer(path: str, t_from: float | None = None, t_to: float | None = None
     comp_series = {
         "inner_gap_fraction_of_outlet": float_array(
             met["inner_gap"]["fraction_of_outlet_series"])[win],
+        "inner_gap_fraction_of_bend": float_array(
+            met["inner_gap"]["fraction_of_bend_series"])[win],
         "bed_level_m": float_array(met["bed_tilt"]["mass_height_series_m"])[win],
         "pull_force_N": float_array(fs.get("pull_force_N"))[win] if "pull_force_N" in fs else None,
         "nip_speed_m_per_s": (float_array(fs.get("nip_speed_m_per_s"))[win]
