@@ -171,3 +171,47 @@ def test_profiles_beside_start_at_the_column_top_the_run_had():
         assert len(p["s_m"]) == len(p["rho_kg_per_m3"])
         assert all(b >= a for a, b in zip(p["s_m"], p["s_m"][1:], strict=False))
     assert profiles_beside("[emitter]\nenabled = true\n", {}) == []
+
+
+def test_calibrate_from_the_walls_load_matches_the_contacts(tmp_path):
+    """A run without contacts is compared from its walls' per-frame load: the DEM's wall
+    forces are the contacts' (float32 in the file) over the same late frames, K comes from
+    the inlet walls' total, and the 1D model's walls follow from it."""
+    import shutil
+
+    import h5py
+    from conftest import SMALL_LEVEL, write_scenario
+
+    from plaiting.model1d.calibrate import compare_run
+    from plaiting.sim.run_loop import execute, load_model
+
+    scn = write_scenario(tmp_path, SMALL_LEVEL + "\n[outputs]\ncontacts = true\n")
+    out = str(tmp_path / "c.h5")
+    execute(load_model(scn, sim_time_s=6.0), out)
+    bare = str(tmp_path / "bare.h5")
+    shutil.copy(out, bare)
+    with h5py.File(bare, "a") as f:
+        del f["contacts"]
+    full, walls = compare_run(out), compare_run(bare)
+    assert walls["inlet"]["method"] == "inlet walls' total normal load"
+    for part, w in full["dem_walls"].items():
+        assert walls["dem_walls"][part]["normal_N"] == pytest.approx(w["normal_N"], rel=1e-3,
+                                                                      abs=1e-4), part
+
+
+def test_inlet_k_from_the_walls_recovers_the_models_own_k():
+    """The 1D model's own inlet wall forces at K = 1.1, taken as the DEM's, give back K 1.1
+    (and a mobilised friction of 1: the model's walls carry mu_w times their normal)."""
+    from plaiting.model1d.calibrate import _inlet_k_from_walls
+    from plaiting.model1d.equations import wall_stresses
+    from plaiting.model1d.params import params_from_scenario
+    from plaiting.model1d.report import wall_forces
+    from plaiting.model1d.solve import steady
+    from plaiting.scenario import load
+
+    prm = params_from_scenario(load("scenarios/plant_regime.toml"), "plant_regime")
+    st = steady(prm.with_(K=1.1), n=401)
+    walls = wall_forces(st, wall_stresses(st.prm, st.s_m, st.p_Pa))
+    got = _inlet_k_from_walls(prm, walls, prm.wall_friction)
+    assert got["K"] == pytest.approx(1.1, rel=1e-4)
+    assert got["mobilised_friction"] == pytest.approx(1.0, rel=1e-3)

@@ -13,6 +13,12 @@ frames (the last 20 %, as ``jbox analyse``'s stress):
   K: the inner-wall ratio K_i that reproduces the inner bend wall's force, and the outer bend
   wall's force then predicted (an independent check of the radial balance).
 
+A run without contacts but with the walls' load per frame (``/frames/wall_load_N``, every run
+file made now) gives the same comparison from the walls' totals: K is then the value that
+makes the 1D inlet walls' total normal force the DEM's (``inlet.method`` says which), the
+mobilised friction the inlet walls' total shear over mu_w times their normal, and there is no
+inlet profile.
+
 From ``jbox validate janssen --json`` output: the slot's base stress and wall shear from the
 1D inlet equation with the case's K and mobilised mu_w, beside the DEM's.
 """
@@ -28,7 +34,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
-from dem.io.runfile import read_contacts, read_frame
+from dem.io.runfile import read_contacts, read_frame, read_wall_load
 from plaiting.analysis.run_metrics import all_metrics
 from plaiting.geometry import WALL_PARTS, JBoxGeometry
 from plaiting.model1d.density import DensityLaw
@@ -106,28 +112,70 @@ def inlet_stress(f: h5py.File, geom: JBoxGeometry, fill_m: float, mu_w: float,
     }
 
 
+INLET_WALLS = ("inlet_inner", "inlet_outer")
+
+
+def _inlet_k_from_walls(prm, dem_walls: dict, mu_w: float) -> dict:
+    """K that makes the 1D model's inlet walls' total normal force (N) the DEM's, and the
+    DEM's mobilised friction there (total shear / (mu_w total normal)); NaN K when no K in
+    [1e-3, 5] reaches it."""
+    want = sum(dem_walls[p]["normal_N"] for p in INLET_WALLS)
+    shear = sum(abs(dem_walls[p]["shear_N"]) for p in INLET_WALLS)
+
+    def gap(k):
+        st = steady(prm.with_(K=k), n=401)
+        mw = wall_forces(st, wall_stresses(st.prm, st.s_m, st.p_Pa))
+        return sum(mw[p]["normal_N"] for p in INLET_WALLS) - want
+
+    lo, hi = 1e-3, 5.0
+    k = brentq(gap, lo, hi) if gap(lo) < 0 < gap(hi) else math.nan
+    return {"K": k, "mobilised_friction": shear / (mu_w * want) if mu_w > 0 and want > 0
+            else math.nan}
+
+
 def compare_run(path: str) -> dict:
     """Measured closures and 1D wall forces beside the DEM's (module docstring)."""
     with h5py.File(path, "r") as f:
-        if "contacts" not in f:
-            return {"reason": "run recorded no contacts: rerun with --set outputs.contacts=true"}
+        loads = read_wall_load(f)
+        if "contacts" not in f and loads is None:
+            return {"reason": "run recorded no contacts and no wall loads: rerun with --set "
+                    "outputs.contacts=true"}
         scn = validate(stored_tables(f.attrs), path)
         geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
-        metrics = all_metrics(f, {"density_profile", "stress", "bed_tilt", "residence"})
+        with_contacts = "contacts" in f
+        want = {"density_profile", "bed_tilt", "residence"} | ({"stress"} if with_contacts
+                                                               else set())
+        metrics = all_metrics(f, want)
         from plaiting.model1d.beside import _inlet_fill_m
 
         fill = _inlet_fill_m(metrics["density_profile"])
         prm = params_from_scenario(scn, path)
-        ins = inlet_stress(f, geom, fill, prm.wall_friction)
+        if with_contacts:
+            ins = inlet_stress(f, geom, fill, prm.wall_friction)
+            dem_walls = {w["name"]: w for w in metrics["stress"]["walls"]}
+        else:
+            nf = f["frames/time_s"].shape[0]
+            late = slice(int(nf * (1 - LATE)), nf)
+            dem_walls = {name: {"normal_N": float(np.nanmean(v[late, 0])),
+                                "shear_N": float(np.nanmean(v[late, 1]))}
+                         for name, v in loads.items()}
+            ins = {"n_frames": nf - late.start, "method": "inlet walls' total normal load",
+                   "y_m": None, "p_Pa": None, "wall_normal_Pa": None}
     dp = metrics["density_profile"]
     s_d, rho_d = np.asarray(dp["s_m"]), np.asarray(dp["kg_per_m3"])
-    dem_walls = {w["name"]: w for w in metrics["stress"]["walls"]}
     # the DEM's own density: its mean over the filled inlet and bend, as a constant law
     filled = (s_d > prm.inlet_height_m - fill) & (s_d < prm.inlet_height_m + prm.bend_length_m)
     rho_mean = float(np.mean(rho_d[filled]))
+    law = DensityLaw("constant", rho_mean, rho_mean, 1.0)
+    if not with_contacts:  # K from the inlet walls' total normal force
+        ins.update(_inlet_k_from_walls(prm.with_(inlet_fill_m=fill, density=law), dem_walls,
+                                       prm.wall_friction))
     K = ins["K"]
-    base = prm.with_(K=min(max(K, 1e-3), 5.0), inlet_fill_m=fill,
-                     density=DensityLaw("constant", rho_mean, rho_mean, 1.0))
+    if not math.isfinite(K):
+        return {"run": path, "reason": "no K in 0.001-5 gives the DEM's inlet walls' load",
+                "inlet": {k: ins[k] for k in ("K", "mobilised_friction", "n_frames", "method")
+                          if k in ins}, "dem_walls": dem_walls}
+    base = prm.with_(K=min(max(K, 1e-3), 5.0), inlet_fill_m=fill, density=law)
 
     def model_walls(k_inner):
         st = steady(base.with_(K_inner=k_inner), n=401)
@@ -150,7 +198,8 @@ def compare_run(path: str) -> dict:
     ps = push(base)
     return {
         "run": path, "dem_inlet_fill_m": fill, "dem_mean_density_kg_per_m3": rho_mean,
-        "inlet": {k: ins[k] for k in ("K", "mobilised_friction", "n_frames")},
+        "inlet": {k: ins[k] for k in ("K", "mobilised_friction", "n_frames", "method")
+                  if k in ins},
         "inlet_profile": {k: ins[k] for k in ("y_m", "p_Pa", "wall_normal_Pa")},
         "bend_inner_stress_ratio_fitted": k_i,
         "dem_walls": {p: {"normal_N": dem_walls[p]["normal_N"], "shear_N": dem_walls[p]
@@ -192,7 +241,8 @@ def compare_janssen(row: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plaiting.model1d.calibrate",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("run", nargs="?", help="J-box run file recorded with contacts")
+    ap.add_argument("run", nargs="?", help="J-box run file (with contacts, or the walls' "
+                    "load every run file now records)")
     ap.add_argument("--janssen", nargs="*", default=[], help="jbox validate janssen --json files")
     args = ap.parse_args(argv)
     out = {}
