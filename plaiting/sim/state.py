@@ -198,15 +198,14 @@ def check_compatible(head: dict, model, path: str, current_versions: dict) -> No
         raise InputError("the start state's web is compressible (its segments are thinned "
                          "under load), this tow is rigid", where, "set tow.web = "
                          "\"compressible\", or start from a state made with a rigid web")
-    parts = dict(head.get("parts", {}))
-    if parts.get("plastic") and model.plastic is None:
+    if head.get("parts", {}).get("plastic") and model.plastic is None:
         raise InputError("the start state's tow is plastic (its hinges keep a set), this tow "
                          "is elastic", where, "set tow.model = \"plastic\", or start from a "
                          "state made with an elastic tow")
-    parts["plastic"] = model.plastic is not None  # an elastic state may fork plastic
+    # the other parts must match (an elastic state may fork plastic: checked above)
+    parts = {k: v for k, v in head.get("parts", {}).items() if k != "plastic"}
     want_parts = {"emitter": model.arm is not None and model.chain is not None,
-                  "puller": model.puller is not None and model.chain is not None,
-                  "plastic": model.plastic is not None}
+                  "puller": model.puller is not None and model.chain is not None}
     key = first_difference(parts, want_parts)
     if key is not None:
         raise InputError(f"the start state has {'a' if head['parts'].get(key) else 'no'} "
