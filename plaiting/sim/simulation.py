@@ -160,15 +160,12 @@ class Simulation:
 
     def wall_forces_N(self) -> dict[str, np.ndarray]:
         """Force (N, (2,)) the tow puts on each wall part now, by part name."""
+        from dem.wall_load import wall_forces
         from plaiting.geometry import WALL_PARTS
 
         con = self.contacts()
-        out = {}
-        for i, part in enumerate(WALL_PARTS):
-            f = con["force_N"]  # on body b of each pair
-            out[part] = (np.sum(f[con["b"] == -1 - i], axis=0)
-                         - np.sum(f[con["a"] == -1 - i], axis=0))
-        return out
+        w = wall_forces(con["a"], con["b"], con["normal"], con["force_N"], len(WALL_PARTS))
+        return {part: w[i, :2] for i, part in enumerate(WALL_PARTS)}
 
     @property
     def n_segments(self) -> int:
