@@ -82,7 +82,11 @@ def summarise_density(mass_sum_kg: np.ndarray, n_frames: int, edges: np.ndarray,
         "depth_m": geom.depth_m,
     }
     out.update(part_boundaries(geom))
-    # density at the bottom of the J (the middle of the bend)
-    mid = geom.inlet_height_m + 0.5 * geom.bend_length_m
-    out["bottom_kg_per_m3"] = float(rho[min(np.searchsorted(edges, mid) - 1, len(rho) - 1)])
+    out["bottom_kg_per_m3"] = float(rho[bottom_slab(edges, geom)])
     return out
+
+
+def bottom_slab(edges: np.ndarray, geom: JBoxGeometry) -> int:
+    """Index of the slab (edges (K+1,)) at the bottom of the J: the middle of the bend."""
+    mid = geom.inlet_height_m + 0.5 * geom.bend_length_m
+    return min(int(np.searchsorted(edges, mid)) - 1, len(edges) - 2)

@@ -112,6 +112,7 @@ def _bottom_density(f, idx: np.ndarray) -> np.ndarray:
     from dem.io.runfile import read_frame
     from plaiting.analysis.common import TowShape
     from plaiting.analysis.density import (
+        bottom_slab,
         centreline_edges,
         default_ds_m,
         density_profile,
@@ -122,8 +123,7 @@ def _bottom_density(f, idx: np.ndarray) -> np.ndarray:
     geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
     tow = TowShape.from_attrs(f["tow"].attrs)
     edges = centreline_edges(geom, default_ds_m(geom, tow))
-    mid = geom.inlet_height_m + 0.5 * geom.bend_length_m
-    j = min(int(np.searchsorted(edges, mid)) - 1, len(edges) - 2)
+    j = bottom_slab(edges, geom)
     out = np.full(len(idx), np.nan)
     for n, i in enumerate(idx):
         if n % DENSITY_EVERY == 0:
