@@ -140,7 +140,7 @@ def run_figures(path: str, t0: float, t1: float) -> dict:
     from plaiting.analysis.tilt_stats import float_array
     from plaiting.metrics import metrics_of
     from plaiting.scenario import stored_tables
-    from plaiting.sweep.entry import frame_series
+    from plaiting.sweep.entry import frame_series, step_at_frames
 
     try:
         f = open_run(path)
@@ -162,7 +162,7 @@ def run_figures(path: str, t0: float, t1: float) -> dict:
         s = f["series"]
         ts = s["time_s"][:]
         stored = s["emitted_m"][:].astype(np.float64) - s["pulled_m"][:].astype(np.float64)
-        k = np.clip(np.searchsorted(ts, t_fr + 1e-9, side="right") - 1, 0, len(ts) - 1)
+        k = step_at_frames(ts, t_fr)
         series = {
             "tilt_mass_deg": float_array(met["bed_tilt"]["mass_deg_series"]),
             "tilt_grid_deg": float_array(met["bed_tilt"]["deg_series"]),

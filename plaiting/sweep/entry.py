@@ -101,6 +101,13 @@ def same_code(made_by: dict, now: dict) -> bool:
     return bool(made_by.get("git_commit")) and all(made_by.get(k) == now.get(k) for k in keys)
 
 
+def step_at_frames(series_t_s: np.ndarray, frame_t_s: np.ndarray) -> np.ndarray:
+    """Index (F,) of the logged step at (or just before) each frame time; frames are written
+    after their step."""
+    return np.clip(np.searchsorted(series_t_s, frame_t_s + 1e-9, side="right") - 1, 0,
+                   len(series_t_s) - 1)
+
+
 def frame_series(f) -> dict:
     """Per-frame pull force, nip speed, arm position, segment count and the walls' load of
     an open run file.
@@ -121,8 +128,7 @@ def frame_series(f) -> dict:
     if s is None or "time_s" not in s or not len(t_fr) or not s["time_s"].shape[0]:
         return out
     t = s["time_s"][:]
-    # the step at (or just before) each frame time; frames are written after their step
-    k = np.clip(np.searchsorted(t, t_fr + 1e-9, side="right") - 1, 0, len(t) - 1)
+    k = step_at_frames(t, t_fr)
     lo = np.concatenate([[0], k[:-1] + 1])
     if "pull_force_N" in s:
         c = np.concatenate([[0.0], np.cumsum(s["pull_force_N"][:].astype(np.float64))])
@@ -229,4 +235,5 @@ def entry_metrics(entry: dict) -> dict:
 
 
 __all__ = ["LEDGER_VERSION", "build_entry", "scenario_digest", "run_identity", "same_code",
-           "frame_series", "split_series", "entry_tilt", "entry_metrics", "MOVED_SERIES"]
+           "frame_series", "step_at_frames", "split_series", "entry_tilt", "entry_metrics",
+           "MOVED_SERIES"]
