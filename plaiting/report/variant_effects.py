@@ -1,0 +1,304 @@
+"""Each setting of a sweep against its baseline, paired by seed, from the ledger alone.
+
+A variant sweep (``mode = "list"``: baseline, inside-biased laying, modulation, ...) runs
+every setting at the same seeds, each forked from the same packed state. At one seed the
+settings share the state they fork and the seed's feed-jitter stream, so the difference
+*setting - baseline at the same seed* keeps the setting's effect and drops much of what the
+two share; over seeds its mean and t interval are the effect and its 95 % interval.
+
+Per run (ledger entry), over its frames at ``from_s <= t <= to_s`` (a fork's first frames are
+its parent's trajectory: start the window after the bend's residence):
+
+- ``mean_deg``: the mean tilt of the chosen estimator (mean of 5 s block means; + when the
+  outer-wall side is higher), with its block standard error ``se``;
+- ``abs_mean_deg``: the mean of |tilt| per frame (the rocking and the tilt together) and
+  ``frac_beyond``: the share of frames beyond 5 degrees, each with its block SE;
+- ``v_over_u``: mean nip speed over the feed speed U (from the stored scenario);
+- ``bend_inner_share``: the bend's inner wall's share of the two bend walls' normal load
+  (runs that record the walls' load).
+
+Per setting: the mean over seeds with its t interval. Per non-baseline setting and statistic:
+the paired differences over the seeds both have. With two or more seeds the interval is the
+t interval of the paired differences (the spread over seeds, the number to trust); with one
+seed it is the two runs' time noise only (their block SEs combined, normal 95 %), said so.
+Verdict on mean |tilt| and on the share beyond 5 degrees: ``reduces`` / ``raises`` when the
+interval excludes zero, else ``unresolved`` with the seeds a 1 degree (5 %) half-width would
+need at the paired spread seen.
+
+Progress: the runs the plan names, the runs with a valid entry, and the wall time the rest
+would take at the median wall time of the entries so far (on the machines that made them).
+
+    python -m plaiting.report.variant_effects results/tilt_answer --from 260 [--to T]
+        [--estimator mass|grid|mass_domed] [--baseline 0] [--include-stale] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci, t975
+from plaiting.jsonsafe import json_safe
+
+THRESHOLD_DEG = 5.0
+BLOCK_S = 5.0
+ESTIMATORS = {"grid": "deg_series", "mass": "mass_deg_series",
+              "mass_domed": "mass_deg_domed_series"}
+STATS = ("mean_deg", "abs_mean_deg", "frac_beyond")
+#: the half-width (95 %) a verdict is sized for, per statistic
+RESOLVE = {"mean_deg": 1.0, "abs_mean_deg": 1.0, "frac_beyond": 0.05}
+
+
+class VariantError(ValueError):
+    """A bad argument: the message names it and the fix."""
+
+
+def _block(t: np.ndarray, v: np.ndarray) -> tuple[float | None, float | None]:
+    """(mean of the 5 s block means, its SE) of one series; (None, None) when unmeasured."""
+    b = block_mean_se(t, v, BLOCK_S)
+    means = b.get("block_means") or []
+    return (float(np.mean(means)) if means else None), b.get("se")
+
+
+def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | None) -> dict:
+    """The per-run figures of the module docstring for one ledger entry."""
+    from plaiting.sweep.entry import entry_metrics
+
+    bt = entry_metrics(entry).get("bed_tilt") or {}
+    t = float_array(bt.get("deg_series_t") or [])
+    deg = float_array(bt.get(ESTIMATORS[estimator]) or [])
+    n = min(len(t), len(deg))
+    t, deg = t[:n], deg[:n]
+    lo = -math.inf if from_s is None else from_s - 1e-9
+    hi = math.inf if to_s is None else to_s + 1e-9
+    w = (t >= lo) & (t <= hi)
+    t, deg = t[w], deg[w]
+    meas = np.isfinite(deg)
+    out = {"seed": entry.get("seed"), "name": entry.get("name"), "n_frames": int(meas.sum()),
+           "from_s": float(t[0]) if len(t) else None, "to_s": float(t[-1]) if len(t) else None}
+    out["mean_deg"], out["mean_deg_se"] = _block(t, deg)
+    out["abs_mean_deg"], out["abs_mean_deg_se"] = _block(t, np.abs(deg))
+    beyond = np.where(meas, (np.abs(deg) > THRESHOLD_DEG).astype(np.float64), np.nan)
+    out["frac_beyond"], out["frac_beyond_se"] = _block(t, beyond)
+    out["v_over_u"] = _v_over_u(entry, lo, hi)
+    out["bend_inner_share"] = _inner_share(entry, lo, hi)
+    return out
+
+
+def _frames(entry: dict, lo: float, hi: float) -> tuple[dict, np.ndarray]:
+    fr = (entry.get("series") or {}).get("frames") or {}
+    t = float_array(fr.get("t_s") or [])
+    return fr, (t >= lo) & (t <= hi)
+
+
+def _v_over_u(entry: dict, lo: float, hi: float) -> float | None:
+    fr, w = _frames(entry, lo, hi)
+    nip = float_array(fr.get("nip_speed_m_per_s") or [])
+    try:
+        u = float(tomllib.loads(entry.get("scenario_toml") or "")["emitter"]["speed_m_per_min"])
+    except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError):
+        return None
+    if len(nip) != len(w) or not w.any() or not u > 0:
+        return None
+    return float(np.nanmean(nip[w]) / (u / 60.0))
+
+
+def _inner_share(entry: dict, lo: float, hi: float) -> float | None:
+    fr, w = _frames(entry, lo, hi)
+    inner = float_array(fr.get("bend_inner_normal_N") or [])
+    outer = float_array(fr.get("bend_outer_normal_N") or [])
+    if len(inner) != len(w) or len(outer) != len(w) or not w.any():
+        return None
+    tot = float(np.nansum(inner[w]) + np.nansum(outer[w]))
+    return float(np.nansum(inner[w]) / tot) if tot > 0 else None
+
+
+def _label(params: dict, base: dict) -> str:
+    diff = [f"{k}={v}" for k, v in params.items() if base.get(k) != v]
+    return "baseline" if not diff else ", ".join(diff)
+
+
+def paired(var: dict[int, dict], base: dict[int, dict], stat: str) -> dict:
+    """Setting - baseline of ``stat`` over the seeds both have (module docstring)."""
+    seeds = sorted(s for s in var if s in base and var[s][stat] is not None
+                   and base[s][stat] is not None)
+    d = [var[s][stat] - base[s][stat] for s in seeds]
+    out = {"seeds": seeds, "n": len(seeds), "mean": None, "ci_low": None, "ci_high": None,
+           "spread": None, "noise": None, "verdict": None, "seeds_needed": None}
+    if not seeds:
+        return out
+    if len(seeds) >= 2:
+        c = mean_ci(d)
+        out.update(mean=c["mean"], ci_low=c["ci_low"], ci_high=c["ci_high"], spread=c["std"],
+                   noise="seeds")
+        if c["std"] is not None and c["std"] > 0:
+            need = len(seeds)
+            while need < 1000 and t975(need - 1) * c["std"] / math.sqrt(need) > RESOLVE[stat]:
+                need += 1
+            out["seeds_needed"] = need
+    else:
+        s = seeds[0]
+        se_v, se_b = var[s][stat + "_se"], base[s][stat + "_se"]
+        out["mean"] = d[0]
+        if se_v is not None and se_b is not None:
+            h = 1.96 * math.hypot(se_v, se_b)
+            out.update(ci_low=d[0] - h, ci_high=d[0] + h, noise="time (one seed)")
+    if out["ci_low"] is not None:
+        out["verdict"] = ("reduces" if out["ci_high"] < 0 else "raises" if out["ci_low"] > 0
+                          else "unresolved")
+    return out
+
+
+def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | None = None,
+                    estimator: str = "mass", baseline: int = 0,
+                    include_stale: bool = False) -> dict:
+    """Per setting, per seed and paired against the baseline (module docstring), as a dict."""
+    from plaiting.report.sweep_sources import runs_from_ledger
+    from plaiting.sweep.ledger import read_ledger
+
+    ledger = Path(ledger)
+    if not ledger.is_dir():
+        raise VariantError(f"ledger: {ledger} is not a folder; give a sweep's ledger folder "
+                           "(results/<sweep>/)")
+    if estimator not in ESTIMATORS:
+        raise VariantError(f"--estimator: {estimator!r} is not one of {', '.join(ESTIMATORS)}")
+    runs, keys, info, notes = runs_from_ledger(ledger, THRESHOLD_DEG, include_stale, from_s)
+    if not runs:
+        raise VariantError(f"ledger: {ledger} names no runs (no sweep.json and no entries); "
+                           "run the sweep first")
+    _, entries, _ = read_ledger(ledger)
+    points: list[tuple] = []
+    by_point: dict[tuple, dict] = {}
+    for r in runs:
+        key = tuple(r["params"].get(k) for k in keys)
+        if key not in by_point:
+            points.append(key)
+            by_point[key] = {"params": dict(r["params"]), "runs": {}, "planned": 0}
+        by_point[key]["planned"] += 1
+        if r["status"] == "complete" and r["name"] in entries:
+            by_point[key]["runs"][r["seed"]] = run_stats(entries[r["name"]], estimator,
+                                                         from_s, to_s)
+    if not 0 <= baseline < len(points):
+        raise VariantError(f"--baseline: {baseline} is not a setting of this sweep; give 0 to "
+                           f"{len(points) - 1} (the plan's order)")
+    base = by_point[points[baseline]]
+    settings = []
+    for i, key in enumerate(points):
+        p = by_point[key]
+        row = {"index": i, "label": _label(p["params"], base["params"]), "params": p["params"],
+               "planned": p["planned"], "done": len(p["runs"]),
+               "per_seed": [p["runs"][s] for s in sorted(p["runs"])],
+               "over_seeds": {st: mean_ci([r[st] for r in p["runs"].values()])
+                              for st in (*STATS, "v_over_u", "bend_inner_share")}}
+        if i != baseline:
+            row["against_baseline"] = {st: paired(p["runs"], base["runs"], st) for st in STATS}
+        settings.append(row)
+    done = [e for e in entries.values() if any(e.get("name") == r["name"] and
+                                                r["status"] == "complete" for r in runs)]
+    walls = [float(e["wall_s"]) for e in done if isinstance(e.get("wall_s"), (int, float))]
+    left = sum(1 for r in runs if r["status"] != "complete")
+    med = float(np.median(walls)) if walls else None
+    return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
+            "baseline": baseline, "settings": settings, "notes": notes,
+            "progress": {"planned": len(runs), "done": len(runs) - left, "left": left,
+                         "median_wall_s_per_run": med,
+                         "wall_h_left": med * left / 3600.0 if med is not None else None}}
+
+
+def _f(x, fmt="{:+.2f}") -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+        fmt.format(x)
+
+
+def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
+    if c.get("mean") is None:
+        return "n/a"
+    s = _f(k * c["mean"], fmt)
+    if c.get("ci_low") is not None:
+        s += f" ({_f(k * c['ci_low'], fmt)} to {_f(k * c['ci_high'], fmt)})"
+    return s
+
+
+def markdown(res: dict) -> str:
+    """The result of :func:`variant_effects` as markdown tables."""
+    est, pr = res["estimator"], res["progress"]
+    win = f"t >= {res['from_s']:g} s" if res["from_s"] is not None else "every frame"
+    if res["to_s"] is not None:
+        win += f", t <= {res['to_s']:g} s"
+    lines = [f"Ledger {res['ledger']}, {est} estimator, {win}; {pr['done']} of "
+             f"{pr['planned']} planned runs done"
+             + (f", {pr['left']} left: ~{pr['wall_h_left']:.1f} h of wall time at the median "
+                f"{pr['median_wall_s_per_run'] / 60:.0f} min per run so far"
+                if pr["wall_h_left"] is not None and pr["left"] else "") + ".", "",
+             "| setting | seeds | mean tilt (°) | mean abs tilt (°) | beyond 5° (%) | V / U |",
+             "|---|---|---|---|---|---|"]
+    for s in res["settings"]:
+        o = s["over_seeds"]
+        lines.append(f"| {s['label']} | {s['done']} of {s['planned']} | "
+                     f"{_ci(o['mean_deg'], '{:+.2f}')} | {_ci(o['abs_mean_deg'], '{:.2f}')} | "
+                     f"{_ci(o['frac_beyond'], '{:.0f}', 100)} | "
+                     f"{_ci(o['v_over_u'], '{:.2f}')} |")
+    lines += ["", "Against the baseline, paired by seed (95 % interval):", "",
+              "| setting | seeds | mean tilt (°) | mean abs tilt (°) | beyond 5° (points) | "
+              "noise | verdict (abs tilt; beyond 5°) |", "|---|---|---|---|---|---|---|"]
+    for s in res["settings"]:
+        a = s.get("against_baseline")
+        if not a:
+            continue
+        m = a["abs_mean_deg"]
+
+        def verdict(c):
+            v = c["verdict"] or "n/a"
+            return v + (f", ~{c['seeds_needed']} seeds" if v == "unresolved"
+                        and c["seeds_needed"] else "")
+        lines.append(f"| {s['label']} | {m['n']} | {_ci(a['mean_deg'], '{:+.2f}')} | "
+                     f"{_ci(m, '{:+.2f}')} | {_ci(a['frac_beyond'], '{:+.0f}', 100)} | "
+                     f"{m['noise'] or 'n/a'} | {verdict(m)}; {verdict(a['frac_beyond'])} |")
+    lines += ["", "Per run:", "", "| setting | seed | window (s) | mean tilt (°) | "
+              "mean abs tilt (°) | beyond 5° | V / U | bend inner share |",
+              "|---|---|---|---|---|---|---|---|"]
+    for s in res["settings"]:
+        for r in s["per_seed"]:
+            lines.append(f"| {s['label']} | {r['seed']} | {_f(r['from_s'], '{:g}')}–"
+                         f"{_f(r['to_s'], '{:g}')} | {_f(r['mean_deg'])} ± "
+                         f"{_f(r['mean_deg_se'], '{:.2f}')} | {_f(r['abs_mean_deg'], '{:.2f}')} "
+                         f"| {_f(r['frac_beyond'], '{:.0%}')} | {_f(r['v_over_u'], '{:.2f}')} | "
+                         f"{_f(r['bend_inner_share'], '{:.2f}')} |")
+    lines += [f"- {n}" for n in res["notes"]]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plaiting.report.variant_effects",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("ledger", help="a sweep's ledger folder (results/<sweep>/)")
+    ap.add_argument("--from", dest="from_s", type=float, default=None,
+                    help="window start (s): after a fork's parent's frames")
+    ap.add_argument("--to", dest="to_s", type=float, default=None, help="window end (s)")
+    ap.add_argument("--estimator", default="mass", choices=list(ESTIMATORS),
+                    help="tilt estimator (default mass: the least noisy line)")
+    ap.add_argument("--baseline", type=int, default=0,
+                    help="which setting is the baseline, in the plan's order (default 0)")
+    ap.add_argument("--include-stale", action="store_true",
+                    help="count entries made by code with another trajectory fingerprint")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    a = ap.parse_args(argv)
+    try:
+        res = variant_effects(Path(a.ledger), from_s=a.from_s, to_s=a.to_s,
+                              estimator=a.estimator, baseline=a.baseline,
+                              include_stale=a.include_stale)
+    except VariantError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(json_safe(res), indent=1) if a.json else markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,116 @@
+"""Settings against the baseline, paired by seed, from a ledger alone (variant_effects)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from plaiting.report.variant_effects import main, run_stats, variant_effects
+from plaiting.sweep.fingerprint import current_fingerprint
+
+ROOT = Path(__file__).resolve().parents[1]
+KEY = "emitter.inner_dwell_fraction"
+SCN = "[emitter]\nspeed_m_per_min = 30.0\n"
+
+
+def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray) -> Path:
+    """A ledger of settings {(dwell, seed): mass tilt series (F,)} at frame times ``t``."""
+    d.mkdir()
+    runs = []
+    for i, ((dwell, seed), deg) in enumerate(sorted(series.items())):
+        name = f"inner_dwell_fraction-{dwell}__seed-{seed}"
+        digest = f"{dwell}".ljust(64, "0")
+        runs.append({"index": i, "name": name, "seed": seed, "params": {KEY: dwell},
+                     "scenario_sha256": digest, "start_state_sha256": ""})
+        e = {"ledger_version": 1, "name": name, "index": i, "params": {KEY: dwell},
+             "seed": seed, "scenario_sha256": digest, "start_state_sha256": "",
+             "scenario_toml": SCN, "status": "complete", "wall_s": 600.0 + i,
+             "fingerprint": current_fingerprint(), "metrics": {"bed_tilt": {
+                 "mass_deg_series": deg.tolist(), "deg_series": deg.tolist()}},
+             "series": {"bed_tilt": {"t_s": t.tolist(), "deg": deg.tolist()},
+                        "frames": {"t_s": t.tolist(),
+                                   "nip_speed_m_per_s": np.full(len(t), 0.45).tolist(),
+                                   "bend_inner_normal_N": np.full(len(t), 1.0).tolist(),
+                                   "bend_outer_normal_N": np.full(len(t), 3.0).tolist()}}}
+        (d / f"{name}.json").write_text(json.dumps(e))
+    (d / "sweep.json").write_text(json.dumps({"parameters": [KEY], "mode": "list",
+                                              "runs": runs}))
+    return d
+
+
+T = np.arange(0.5, 60.01, 0.5)
+
+
+def _wiggle(seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).normal(0.0, 3.0, len(T))
+
+
+def test_paired_by_seed_finds_an_effect_the_seed_spread_hides(tmp_path):
+    # seeds far apart (10 degrees a seed), the variant 1 degree lower at each: over seeds the
+    # two settings overlap, paired the effect is resolved
+    s = {}
+    for seed in (1, 2, 3, 4):
+        b = 10.0 * seed + _wiggle(seed)
+        s[(0.0, seed)] = b
+        s[(0.4, seed)] = b - 1.0 + 0.05 * _wiggle(seed + 10)
+    res = variant_effects(_ledger(tmp_path / "led", s, T))
+    base, var = res["settings"]
+    assert var["over_seeds"]["mean_deg"]["ci_low"] < base["over_seeds"]["mean_deg"]["mean"]
+    d = var["against_baseline"]["mean_deg"]
+    assert d["n"] == 4 and d["noise"] == "seeds"
+    assert d["mean"] == pytest.approx(-1.0, abs=0.05)
+    assert d["ci_high"] < 0 and d["verdict"] == "reduces"
+    # every tilt here is > 5 degrees in magnitude at seeds 2-4: mean |tilt| follows the mean
+    assert var["label"] == f"{KEY}=0.4" and base["label"] == "baseline"
+    assert var["over_seeds"]["v_over_u"]["mean"] == pytest.approx(0.9)  # 0.45 / (30 / 60)
+    assert var["over_seeds"]["bend_inner_share"]["mean"] == pytest.approx(0.25)
+    p = res["progress"]
+    assert (p["planned"], p["done"], p["left"]) == (8, 8, 0)
+
+
+def test_one_seed_uses_the_runs_time_noise_and_says_so(tmp_path):
+    s = {(0.0, 2): 2.0 + _wiggle(2), (0.4, 2): 2.0 + _wiggle(3)}
+    res = variant_effects(_ledger(tmp_path / "led", s, T))
+    d = res["settings"][1]["against_baseline"]["mean_deg"]
+    assert d["noise"] == "time (one seed)" and d["n"] == 1
+    r0, r1 = (res["settings"][i]["per_seed"][0] for i in (0, 1))
+    h = 1.96 * np.hypot(r0["mean_deg_se"], r1["mean_deg_se"])
+    assert d["ci_high"] - d["ci_low"] == pytest.approx(2 * h)
+    assert d["verdict"] == "unresolved"  # two draws of the same noise
+
+
+def test_the_window_drops_a_forks_first_frames(tmp_path):
+    deg = np.where(T < 30.0, 40.0, 1.0)
+    res = variant_effects(_ledger(tmp_path / "led", {(0.0, 1): deg, (0.4, 1): deg}, T),
+                          from_s=30.0)
+    r = res["settings"][0]["per_seed"][0]
+    assert r["mean_deg"] == pytest.approx(1.0) and r["from_s"] == 30.0
+    assert r["frac_beyond"] == 0.0
+
+
+def test_matches_the_analysers_own_figures_on_a_real_entry():
+    # the bed-tilt analyser's steady mean and block SE over the same frames, computed apart
+    led = ROOT / "results" / "tilt_answer"
+    e = json.loads(next(p for p in sorted(led.glob("*seed-2.json"))).read_text())
+    steady = e["metrics"]["bed_tilt"]["steady"]["mass"]
+    r = run_stats(e, "mass", steady["bed_from_s"], None)
+    assert r["mean_deg"] == pytest.approx(steady["mean_deg"], abs=1e-9)
+    assert r["mean_deg_se"] == pytest.approx(steady["se_block_deg"], rel=1e-9)
+    assert r["frac_beyond"] == pytest.approx(steady["frac_beyond"], abs=1e-9)
+
+
+def test_cli_markdown_json_and_one_line_errors(tmp_path, capsys):
+    led = _ledger(tmp_path / "led", {(0.0, 1): _wiggle(1), (0.4, 1): _wiggle(2)}, T)
+    assert main([str(led), "--from", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "| baseline | 1 of 1 |" in out and "paired by seed" in out
+    assert main([str(led), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["progress"]["done"] == 2
+    for argv, field in (([str(tmp_path / "nope")], "ledger:"),
+                        ([str(led), "--baseline", "5"], "--baseline:")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f"error: {field}") and "\n" not in err
