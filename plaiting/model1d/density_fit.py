@@ -35,7 +35,6 @@ import sys
 import numpy as np
 
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
-from dem.web import WebLaw
 from plaiting.errors import InputError
 from plaiting.model1d.density import DensityLaw
 
@@ -105,14 +104,14 @@ def column_top_s(edges_m: np.ndarray, rho_kg_per_m3: np.ndarray) -> float:
     return float(mid[j - 1] + (half - r0) / (r1 - r0) * (mid[j] - mid[j - 1]))
 
 
-def _web_pressure(tow_attrs: dict, depth_m: float, thickness_m: np.ndarray) -> np.ndarray:
-    """The run's web law inverted (Pa) on mean thicknesses (k,); NaN for a rigid run."""
-    if tow_attrs.get("web") != "compressible":
+def _web_pressure(scn, depth_m: float, thickness_m: np.ndarray) -> np.ndarray:
+    """The run's web law (from its validated scenario ``scn``) inverted (Pa) on mean
+    thicknesses (k,); NaN for a rigid run."""
+    from plaiting.sim.model import tow_web
+
+    law = tow_web(scn.tow, depth_m, scn.solver.dt_s)
+    if law is None:
         return np.full(len(thickness_m), np.nan)
-    a = tow_attrs
-    law = WebLaw(float(a["thickness_m"]), float(a["web_min_thickness_m"]),
-                 float(a["web_p0_Pa"]), float(a["web_set_kept"]), depth_m,
-                 float(a["web_smoothing_s"]), float(a["web_update_interval_s"]))
     return law.pressure_for(np.clip(np.asarray(thickness_m, float), 1e-12,
                                     law.loose_thickness_m))
 
@@ -145,11 +144,9 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
         if "width_m" not in f["geometry"].attrs:
             raise InputError(f"{path} has no J-box", "RUN", "give a J-box run file")
         geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
-        tow_attrs = {k: v.item() if hasattr(v, "item") else v
-                     for k, v in f["tow"].attrs.items()}
-        tow_attrs = {k: v.decode() if isinstance(v, bytes) else v for k, v in tow_attrs.items()}
         tow = TowShape.from_attrs(f["tow"].attrs)
-        prm = params_from_scenario(validate(stored_tables(f.attrs), "run file scenario"), path)
+        scn = validate(stored_tables(f.attrs), "run file scenario")
+        prm = params_from_scenario(scn, path)
         times = f["frames/time_s"][:]
         t_to = math.inf if t_to_s is None else t_to_s
         idx = [i for i in range(len(times)) if t_from_s - 1e-9 <= times[i] <= t_to + 1e-9]
@@ -186,7 +183,7 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     sig_mid = 0.5 * (sig_edges[k:-1] + sig_edges[k + 1:])
     z_mid = 0.5 * (edges[first:-1] + edges[first + 1:]) - s_top
     r = rho[first:]
-    web = _web_pressure(tow_attrs, geom.depth_m, np.divide(tsum, tn, out=np.full_like(tsum, np.nan),
+    web = _web_pressure(scn, geom.depth_m, np.divide(tsum, tn, out=np.full_like(tsum, np.nan),
                                                 where=tn > 0)[first:])
     law = prm.density
     cur = law(sig_mid)
@@ -198,11 +195,11 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
         "web_Pa": [None if not np.isfinite(v) else float(v) for v in web],
         "current": {**law.as_dict(),
                     "rms_kg_per_m3": float(np.sqrt(np.mean((cur - r) ** 2)))},
-        "web": tow_attrs.get("web", "rigid"),
+        "web": scn.tow.web,
     }
     # the densest the chain can pack: no voids at its thinnest (the web's floor)
-    floor = float(tow_attrs.get("web_min_thickness_m", tow_attrs["thickness_m"])) \
-        if tow_attrs.get("web") == "compressible" else float(tow_attrs["thickness_m"])
+    floor = scn.tow.web_min_thickness_m if scn.tow.web == "compressible" else \
+        scn.tow.thickness_m
     out["rho_max_kg_per_m3"] = tow.segment_mass_kg / tow.segment_length_m / (
         floor * geom.depth_m)
     try:
