@@ -114,3 +114,20 @@ def test_cli_markdown_json_and_one_line_errors(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith(f"error: {field}") and "\n" not in err
+
+
+def test_the_sweep_page_of_a_list_ledger_carries_the_paired_answer(tmp_path):
+    from plaiting.report.sweep_pages import write_sweep_report
+
+    s = {}
+    for seed in (1, 2, 3):
+        b = 8.0 + 4.0 * seed + _wiggle(seed)
+        s[(0.0, seed)], s[(0.4, seed)] = b, b - 2.0 + 0.05 * _wiggle(seed + 7)
+    led = _ledger(tmp_path / "led", s, T)
+    (tmp_path / "rep").mkdir()
+    write_sweep_report(led, tmp_path / "rep", 5.0, ledger=led, from_s=5.0)
+    rep = json.loads((tmp_path / "rep" / "report.json").read_text())
+    d = rep["variant_effects"]["settings"][1]["against_baseline"]["abs_mean_deg"]
+    assert d["verdict"] == "reduces" and d["n"] == 3
+    assert any("paired by seed" in line and "reduces" in line for line in rep["summary"])
+    assert "Each setting against the baseline" in (tmp_path / "rep" / "index.html").read_text()

@@ -219,6 +219,36 @@ def _ci_text(s: dict, digits: int = 3, pct: bool = False) -> str:
     return f"{k * s['mean']:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
 
 
+def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
+                     sections: list, summary: list) -> dict | None:
+    """A list-mode ledger's settings against its baseline, paired by seed
+    (:mod:`plaiting.report.variant_effects`): a section, a summary line per setting."""
+    if ledger is None or info.get("mode") != "list":
+        return None
+    from plaiting.report.variant_effects import (
+        headline,
+        paired_table,
+        setting_table,
+        variant_effects,
+    )
+
+    res = variant_effects(ledger, from_s=from_s)
+    if len(res["settings"]) < 2:
+        return res
+    for s in res["settings"][1:]:
+        m = s["against_baseline"]["abs_mean_deg"]
+        if m["mean"] is not None and m["ci_low"] is not None:
+            summary.append(f"{s['label']} against the baseline, paired by seed ({m['n']} "
+                           f"seeds, noise: {m['noise']}): mean |tilt| {m['mean']:+.2f} deg "
+                           f"({m['ci_low']:+.2f} to {m['ci_high']:+.2f}): {m['verdict']}.")
+    sections.append(("Each setting against the baseline, paired by seed",
+                     f"<p>{headline(res)} The settings fork the same state at each seed, so "
+                     "the difference at a seed drops what the two runs share; with one seed "
+                     "the interval is the two runs' time noise only.</p>"
+                     + table_html(*setting_table(res)) + table_html(*paired_table(res))))
+    return res
+
+
 def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | None = None,
                        include_stale: bool = False, from_s: float | None = None) -> dict:
     """The sweep page of folder ``d`` (a sweep folder or a ledger) into ``out``; the runs come
@@ -327,6 +357,7 @@ def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | N
                             else "")))
     figs.append(fig_series(runs, keys, out, threshold))
     sections.append(("Tilt against time, every run", img(out / figs[-1], "tilt series per run")))
+    variants = _variant_section(ledger, info, from_s, sections, summary)
     # the varied parameters first, then the seed: which variant a row is, at a glance
     run_rows = [[*(fmt(r["params"].get(k)) for k in keys), r["seed"], r["status"],
                  fmt(r["wall_s"], 4), fmt(r["tilt"]["mean_deg"]),
@@ -339,6 +370,7 @@ def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | N
                "sweep": info, "summary": summary, "notes": notes,
                "overall": {"abs_mean_deg": allm, "frac_beyond": allf},
                "groups": groups, "effects": eff, "tilt_map": tilt_map,
+               "variant_effects": variants,
                "runs": [{k: r[k] for k in ("name", "seed", "status", "error", "wall_s",
                                            "params", "tilt", "t", "deg")} for r in runs]}
     write_json(out / "report.json", numbers)

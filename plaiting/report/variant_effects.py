@@ -225,53 +225,77 @@ def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
     return s
 
 
-def markdown(res: dict) -> str:
-    """The result of :func:`variant_effects` as markdown tables."""
-    est, pr = res["estimator"], res["progress"]
-    win = f"t >= {res['from_s']:g} s" if res["from_s"] is not None else "every frame"
-    if res["to_s"] is not None:
-        win += f", t <= {res['to_s']:g} s"
-    lines = [f"Ledger {res['ledger']}, {est} estimator, {win}; {pr['done']} of "
-             f"{pr['planned']} planned runs done"
-             + (f", {pr['left']} left: ~{pr['wall_h_left']:.1f} h of wall time at the median "
-                f"{pr['median_wall_s_per_run'] / 60:.0f} min per run so far"
-                if pr["wall_h_left"] is not None and pr["left"] else "") + ".", "",
-             "| setting | seeds | mean tilt (°) | mean abs tilt (°) | beyond 5° (%) | V / U |",
-             "|---|---|---|---|---|---|"]
+def _verdict(c: dict) -> str:
+    v = c["verdict"] or "n/a"
+    return v + (f", ~{c['seeds_needed']} seeds" if v == "unresolved" and c["seeds_needed"]
+                else "")
+
+
+def setting_table(res: dict) -> tuple[list[str], list[list[str]]]:
+    """(headers, rows): each setting over its seeds (95 % t intervals)."""
+    rows = []
     for s in res["settings"]:
         o = s["over_seeds"]
-        lines.append(f"| {s['label']} | {s['done']} of {s['planned']} | "
-                     f"{_ci(o['mean_deg'], '{:+.2f}')} | {_ci(o['abs_mean_deg'], '{:.2f}')} | "
-                     f"{_ci(o['frac_beyond'], '{:.0f}', 100)} | "
-                     f"{_ci(o['v_over_u'], '{:.2f}')} |")
-    lines += ["", "Against the baseline, paired by seed (95 % interval):", "",
-              "| setting | seeds | mean tilt (°) | mean abs tilt (°) | beyond 5° (points) | "
-              "noise | verdict (abs tilt; beyond 5°) |", "|---|---|---|---|---|---|---|"]
+        rows.append([s["label"], f"{s['done']} of {s['planned']}",
+                     _ci(o["mean_deg"], "{:+.2f}"), _ci(o["abs_mean_deg"], "{:.2f}"),
+                     _ci(o["frac_beyond"], "{:.0f}", 100), _ci(o["v_over_u"], "{:.2f}")])
+    return (["setting", "seeds", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (%)",
+             "V / U"], rows)
+
+
+def paired_table(res: dict) -> tuple[list[str], list[list[str]]]:
+    """(headers, rows): each setting against the baseline, paired by seed."""
+    rows = []
     for s in res["settings"]:
         a = s.get("against_baseline")
         if not a:
             continue
         m = a["abs_mean_deg"]
+        rows.append([s["label"], str(m["n"]), _ci(a["mean_deg"], "{:+.2f}"),
+                     _ci(m, "{:+.2f}"), _ci(a["frac_beyond"], "{:+.0f}", 100),
+                     m["noise"] or "n/a", f"{_verdict(m)}; {_verdict(a['frac_beyond'])}"])
+    return (["setting", "seeds", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (points)",
+             "noise", "verdict (abs tilt; beyond 5°)"], rows)
 
-        def verdict(c):
-            v = c["verdict"] or "n/a"
-            return v + (f", ~{c['seeds_needed']} seeds" if v == "unresolved"
-                        and c["seeds_needed"] else "")
-        lines.append(f"| {s['label']} | {m['n']} | {_ci(a['mean_deg'], '{:+.2f}')} | "
-                     f"{_ci(m, '{:+.2f}')} | {_ci(a['frac_beyond'], '{:+.0f}', 100)} | "
-                     f"{m['noise'] or 'n/a'} | {verdict(m)}; {verdict(a['frac_beyond'])} |")
-    lines += ["", "Per run:", "", "| setting | seed | window (s) | mean tilt (°) | "
-              "mean abs tilt (°) | beyond 5° | V / U | bend inner share |",
-              "|---|---|---|---|---|---|---|---|"]
+
+def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
+    """(headers, rows): every run's own figures over the window."""
+    rows = []
     for s in res["settings"]:
         for r in s["per_seed"]:
-            lines.append(f"| {s['label']} | {r['seed']} | {_f(r['from_s'], '{:g}')}–"
-                         f"{_f(r['to_s'], '{:g}')} | {_f(r['mean_deg'])} ± "
-                         f"{_f(r['mean_deg_se'], '{:.2f}')} | {_f(r['abs_mean_deg'], '{:.2f}')} "
-                         f"| {_f(r['frac_beyond'], '{:.0%}')} | {_f(r['v_over_u'], '{:.2f}')} | "
-                         f"{_f(r['bend_inner_share'], '{:.2f}')} |")
-    lines += [f"- {n}" for n in res["notes"]]
-    return "\n".join(lines)
+            rows.append([s["label"], str(r["seed"]),
+                         f"{_f(r['from_s'], '{:g}')}–{_f(r['to_s'], '{:g}')}",
+                         f"{_f(r['mean_deg'])} ± {_f(r['mean_deg_se'], '{:.2f}')}",
+                         _f(r["abs_mean_deg"], "{:.2f}"), _f(r["frac_beyond"], "{:.0%}"),
+                         _f(r["v_over_u"], "{:.2f}"), _f(r["bend_inner_share"], "{:.2f}")])
+    return (["setting", "seed", "window (s)", "mean tilt (°)", "mean abs tilt (°)",
+             "beyond 5°", "V / U", "bend inner share"], rows)
+
+
+def headline(res: dict) -> str:
+    """One sentence: the window, the estimator and the runs done and left."""
+    pr = res["progress"]
+    win = f"t >= {res['from_s']:g} s" if res["from_s"] is not None else "every frame"
+    if res["to_s"] is not None:
+        win += f", t <= {res['to_s']:g} s"
+    return (f"{res['estimator']} estimator, {win}; {pr['done']} of {pr['planned']} planned "
+            "runs done" + (f", {pr['left']} left: ~{pr['wall_h_left']:.1f} h of wall time at "
+                           f"the median {pr['median_wall_s_per_run'] / 60:.0f} min per run so "
+                           "far" if pr["wall_h_left"] is not None and pr["left"] else "") + ".")
+
+
+def _md(table: tuple[list[str], list[list[str]]]) -> list[str]:
+    head, rows = table
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + \
+        ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def markdown(res: dict) -> str:
+    """The result of :func:`variant_effects` as markdown tables."""
+    lines = [f"Ledger {res['ledger']}, " + headline(res), "", *_md(setting_table(res)), "",
+             "Against the baseline, paired by seed (95 % interval):", "",
+             *_md(paired_table(res)), "", "Per run:", "", *_md(run_table(res))]
+    return "\n".join(lines + [f"- {n}" for n in res["notes"]])
 
 
 def main(argv=None) -> int:
