@@ -87,6 +87,27 @@ def test_estimator_stats_mean_spread_and_drift_of_a_known_series():
     assert e["n_frames"] == m.sum() and e["n_blocks"] == 18
 
 
+def test_the_se_ladder_is_flat_for_short_memory_and_grows_for_a_slow_wander():
+    """White noise (sd 3 deg, 0.5 s frames, 2 000 s): the SE at every block length is the
+    analytic sd / sqrt(N) within 25 % (the 20 s rung has 100 blocks: ~7 % noise). An AR(1)
+    wander with a 10 s memory: the 2.5 s blocks see under 60 % of the 20 s blocks' SE."""
+    from plaiting.report.tilt_answer import estimator_stats
+
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 2000.0, 0.5)
+    white = 3.0 * rng.standard_normal(len(t))
+    lad = estimator_stats(t, white)["se_by_block_s"]
+    assert set(lad) == {"2.5", "5", "10", "20"}
+    for v in lad.values():
+        assert v == pytest.approx(3.0 / np.sqrt(len(t)), rel=0.25)
+    phi = np.exp(-0.5 / 10.0)
+    x = np.zeros(len(t))
+    for i in range(1, len(t)):
+        x[i] = phi * x[i - 1] + np.sqrt(1 - phi ** 2) * 3.0 * rng.standard_normal()
+    lad = estimator_stats(t, x)["se_by_block_s"]
+    assert lad["2.5"] < 0.6 * lad["20"] and lad["5"] < lad["10"] < lad["20"]
+
+
 def test_tilt_answer_of_a_run_file(tmp_path):
     """The command runs on a real (small, level-controlled) run file and gives every
     estimator and companion."""

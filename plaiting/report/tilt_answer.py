@@ -4,14 +4,15 @@ For each run file, over a steady window of its frames (``--from``, default the f
 recorded by level control, to ``--to``, default the last frame), per tilt estimator (grid,
 mass surface, mass surface with a dome term; docs/tilt_estimator.md): the mean tilt with its
 standard error from 5 s block means and the 95 % interval (:func:`block_mean_se`), the
-spread per frame, the share of frames beyond 5 degrees, and the drift (the slope of the block
-means against time, with its standard error). Then what the tilt (the mass-surface estimate,
-the least noisy line) goes with, frame by frame: the inner-wall gap of the outlet and of the
-bend, the bed's level, the pull force, the nip speed, the arm position, the bend walls'
-normal loads and the inner wall's share of them (run files that record the walls' load), and
-the arm's sweep phase (:mod:`plaiting.analysis.tilt_companions`; intervals on the effective
-number of frames).
-Several runs (seeds) are pooled by their per-run means (mean of means, t interval over runs).
+spread per frame, the share of frames beyond 5 degrees, and the drift (the slope of the
+block means against time, with its standard error), and the SE's ladder over block lengths
+of 2.5-20 s (flat when 5 s blocks outlast the tilt's memory). Then what the tilt (the mass-
+surface estimate, the least noisy line) goes with, frame by frame: the inner-wall gap of the
+outlet and of the bend, the bed's level, the pull force, the nip speed, the arm position,
+the bend walls' normal loads and the inner wall's share of them (run files that record the
+walls' load), and the arm's sweep phase (:mod:`plaiting.analysis.tilt_companions`; intervals
+on the effective number of frames). Several runs (seeds) are pooled by their per-run means
+(mean of means, t interval over runs).
 
     python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--from T] [--to T] [--json]
 
@@ -34,6 +35,8 @@ from plaiting.scenario import stored_tables
 
 THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0
+#: block lengths (s) of the standard error's ladder (each needs two blocks in the window)
+LADDER_BLOCKS_S = (2.5, 5.0, 10.0, 20.0)
 ESTIMATORS = {"grid": ("bed_tilt", "deg_series"),
               "mass": ("bed_tilt", "mass_deg_series"),
               "mass_domed": ("bed_tilt", "mass_deg_domed_series")}
@@ -65,6 +68,10 @@ def estimator_stats(t: np.ndarray, deg: np.ndarray) -> dict:
            "frac_beyond": float(np.mean(np.abs(deg[m]) > THRESHOLD_DEG)) if m.any() else None}
     d = _drift(np.asarray(b["block_t_s"]), means)
     out.update(drift_deg_per_s=d["per_s"], drift_se_deg_per_s=d["se_per_s"])
+    # the SE's block-length ladder: flat when 5 s blocks outlast the tilt's memory; growing
+    # with the block when the tilt wanders slower than that (then the 5 s SE is too small)
+    out["se_by_block_s"] = {f"{bl:g}": block_mean_se(t, deg, bl).get("se")
+                            for bl in LADDER_BLOCKS_S}
     return out
 
 
@@ -151,14 +158,17 @@ def markdown(answers: list[dict]) -> str:
     for a in answers:
         lines += [f"### {a['run']}: {a['from_s']:g}-{a['to_s']:g} s", "",
                   "| estimator | mean | SE | 95 % interval | sd per frame | beyond 5° | "
-                  "drift (°/s) | frames |", "|---|---|---|---|---|---|---|---|"]
+                  "drift (°/s) | frames | SE at 2.5 / 5 / 10 / 20 s blocks |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for name, e in a["estimators"].items():
+            ladder = " / ".join(_f(v, "{:.2f}") for v in (e.get("se_by_block_s") or {}
+                                                           ).values())
             lines.append(
                 f"| {name} | {_f(e['mean_deg'])}° | {_f(e['se_deg'], '{:.2f}')}° | "
                 f"{_f(e['ci_low_deg'])} to {_f(e['ci_high_deg'])}° | "
                 f"{_f(e['sd_deg'], '{:.1f}')}° | {_f(e['frac_beyond'], '{:.0%}')} | "
                 f"{_f(e.get('drift_deg_per_s'), '{:+.3f}')} ± "
-                f"{_f(e.get('drift_se_deg_per_s'), '{:.3f}')} | {e['n_frames']} |")
+                f"{_f(e.get('drift_se_deg_per_s'), '{:.3f}')} | {e['n_frames']} | {ladder} |")
         lines += ["", "| goes with (mass tilt) | r | 95 % interval | N eff | |",
                   "|---|---|---|---|---|"]
         for name, c in a["companions"].items():
