@@ -6,13 +6,14 @@ mass surface, mass surface with a dome term; docs/tilt_estimator.md): the mean t
 standard error from 5 s block means and the 95 % interval (:func:`block_mean_se`), the
 spread per frame, the share of frames beyond 5 degrees, and the drift (the slope of the
 block means against time, with its standard error), and the SE's ladder over block lengths
-of 2.5-20 s (flat when 5 s blocks outlast the tilt's memory). Then what the tilt (the mass-
-surface estimate, the least noisy line) goes with, frame by frame: the inner-wall gap of the
-outlet and of the bend, the bed's level, the pull force, the nip speed, the arm position,
-the bend walls' normal loads and the inner wall's share of them (run files that record the
-walls' load), and the arm's sweep phase (:mod:`plaiting.analysis.tilt_companions`; intervals
-on the effective number of frames). Several runs (seeds) are pooled by their per-run means
-(mean of means, t interval over runs).
+of 2.5-20 s (flat when 5 s blocks outlast the tilt's memory). Then what the tilt (the
+mass-surface estimate, the least noisy line) goes with, frame by frame: the inner-wall gap
+of the outlet and of the bend, the bed's level, the pull force, the nip speed, the arm
+position, the bend walls' normal loads and the inner wall's share of them (run files that
+record the walls' load), and the arm's sweep phase
+(:mod:`plaiting.analysis.tilt_companions`; intervals on the effective number of frames).
+Several runs (seeds) are pooled by their per-run means (mean of means, t interval over
+runs).
 
     python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--from T] [--to T] [--json]
 
