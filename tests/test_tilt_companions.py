@@ -136,3 +136,47 @@ def test_tilt_answer_of_a_run_file(tmp_path):
         assert k in ans["companions"], k
     share = ans["means"].get("bend_inner_share")
     assert share is None or 0.0 <= share <= 1.0
+    # the same run answered from its ledger entry alone: the same figures
+    from types import SimpleNamespace
+
+    from plaiting.metrics import analyse_run
+    from plaiting.report.tilt_answer import entry_answer, run_answer
+    from plaiting.sweep.entry import build_entry
+
+    spec = SimpleNamespace(name="r", index=0, params={}, seed=1, overrides=[])
+    entry = json.loads(json.dumps(build_entry(spec, out, analyse_run(
+        out, ["bed_tilt", "inner_gap"]), ["bed_tilt", "inner_gap"], fingerprint=None)))
+    a, b = run_answer(out, 1.0), entry_answer(entry, 1.0)
+    for k in ("grid", "mass"):
+        for q in ("mean_deg", "se_deg", "frac_beyond", "n_frames"):
+            va, vb = a["estimators"][k][q], b["estimators"][k][q]
+            assert (va is None and vb is None) or vb == pytest.approx(va, rel=1e-9), (k, q)
+    for k, c in a["companions"].items():
+        assert (c["r"] is None and b["companions"][k]["r"] is None) or \
+            b["companions"][k]["r"] == pytest.approx(c["r"], rel=1e-9), k
+
+
+def test_pooled_correlation_and_combined_p_against_their_formulas():
+    """Two runs agreeing (r 0.3, N_eff 103 each): r 0.3, z interval +-1.96 / sqrt(200), no
+    disagreement; r +0.5 against -0.5: pooled 0 and Cochran's Q = 200 atanh(0.5)^2. Fisher's
+    method: one p comes back itself; two p of 0.5 give e^-x/2 (1 + x/2) at x = 4 ln 2."""
+    import math
+
+    from plaiting.analysis.tilt_companions import combined_p, pooled_correlation
+
+    c = pooled_correlation([{"r": 0.3, "n_eff": 103.0}, {"r": 0.3, "n_eff": 103.0}])
+    h = 1.959963984540054 / math.sqrt(200.0)
+    assert c["r"] == pytest.approx(0.3) and c["runs"] == 2 and c["n_eff"] == 206.0
+    assert c["ci_low"] == pytest.approx(math.tanh(math.atanh(0.3) - h))
+    assert c["q"] == pytest.approx(0.0, abs=1e-12) and c["p_heterogeneity"] == pytest.approx(1.0)
+    assert c["goes_with"] is True
+    d = pooled_correlation([{"r": 0.5, "n_eff": 103.0}, {"r": -0.5, "n_eff": 103.0},
+                            {"r": None, "n_eff": None}, {"r": 0.9, "n_eff": 2.0}])
+    assert d["runs"] == 2 and d["r"] == pytest.approx(0.0, abs=1e-12)
+    assert d["q"] == pytest.approx(200.0 * math.atanh(0.5) ** 2)
+    assert d["p_heterogeneity"] < 1e-10 and d["goes_with"] is False
+    assert combined_p([0.03])["p"] == pytest.approx(0.03)
+    x = 4.0 * math.log(2.0)
+    assert combined_p([0.5, None, 0.5]) == pytest.approx(
+        {"p": math.exp(-x / 2) * (1 + x / 2), "runs": 2})
+    assert pooled_correlation([])["r"] is None and combined_p([None])["p"] is None

@@ -19,6 +19,11 @@ cosine of the sweep phase 2 pi t / T and gives the multiple correlation R, the a
 the tilt's swing at the sweep period (deg) and the phase lag of its maximum, with the same
 effective-N treatment (the interval on R from an F test on N_eff frames, two regressors).
 
+Over several runs (seeds, settings), :func:`pooled_correlation` combines the runs' r on
+Fisher's z weighted by N_eff - 3 (the fixed-effect mean), with its 95 % interval and
+Cochran's Q test of whether the runs disagree more than their own noise allows;
+:func:`combined_p` joins the runs' arm-phase p values by Fisher's method.
+
 Arrays in are (F,) per frame, NaN where a quantity is not measured. Nothing here reads files.
 """
 
@@ -125,3 +130,40 @@ def phase_correlation(t_s, tilt_deg, period_s: float) -> dict:
 def companions(tilt_deg, series: dict[str, np.ndarray]) -> dict[str, dict]:
     """:func:`correlation` of the tilt (F,) with each named companion series (F,)."""
     return {name: correlation(tilt_deg, v) for name, v in series.items()}
+
+
+def pooled_correlation(results: list[dict]) -> dict:
+    """One companion's :func:`correlation` results over runs, pooled (module docstring):
+    ``r`` (tanh of the weighted mean z), ``ci_low``/``ci_high``, ``runs`` (those with
+    n_eff > 3), ``n_eff`` (their sum), ``q`` and ``p_heterogeneity`` (Cochran's Q with
+    runs - 1 degrees of freedom; None for one run) and ``goes_with``."""
+    from scipy import stats
+
+    use = [c for c in results if c.get("r") is not None and (c.get("n_eff") or 0) > 3]
+    out = {"r": None, "ci_low": None, "ci_high": None, "runs": len(use), "n_eff": None,
+           "q": None, "p_heterogeneity": None, "goes_with": None}
+    if not use:
+        return out
+    z = np.array([math.atanh(max(min(c["r"], 1 - 1e-12), -1 + 1e-12)) for c in use])
+    w = np.array([c["n_eff"] - 3.0 for c in use])
+    zm = float(np.sum(w * z) / np.sum(w))
+    h = Z975 / math.sqrt(float(np.sum(w)))
+    lo, hi = math.tanh(zm - h), math.tanh(zm + h)
+    out.update(r=math.tanh(zm), ci_low=lo, ci_high=hi, n_eff=float(np.sum(w + 3.0)),
+               goes_with=bool(lo > 0 or hi < 0))
+    if len(use) > 1:
+        q = float(np.sum(w * (z - zm) ** 2))
+        out.update(q=q, p_heterogeneity=float(stats.chi2.sf(q, len(use) - 1)))
+    return out
+
+
+def combined_p(p_values) -> dict:
+    """Fisher's method over independent runs' p values: ``p`` of -2 sum ln p against chi2
+    with 2 k degrees of freedom, ``runs`` k (None values are left out)."""
+    from scipy import stats
+
+    ps = [max(float(p), 1e-300) for p in p_values if p is not None]
+    if not ps:
+        return {"p": None, "runs": 0}
+    x = -2.0 * float(np.sum(np.log(ps)))
+    return {"p": float(stats.chi2.sf(x, 2 * len(ps))), "runs": len(ps)}

@@ -15,7 +15,13 @@ record the walls' load), and the arm's sweep phase
 Several runs (seeds) are pooled by their per-run means (mean of means, t interval over
 runs).
 
-    python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--from T] [--to T] [--json]
+    python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--ledger DIR] [--from T]
+        [--to T] [--json]
+
+With ``--ledger DIR`` the complete entries of a results ledger are answered too, from the
+entries alone (their analyses and frame series are the run files'). Over several runs the
+companions are pooled as well: r on Fisher's z weighted by each run's N_eff - 3, with
+Cochran's test of whether the runs disagree, and the arm phase's p values by Fisher's method.
 
 Prints markdown tables (or JSON). Sign: + when the outer-wall side of the bed is higher.
 """
@@ -26,10 +32,16 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from plaiting.analysis.tilt_companions import companions, phase_correlation
+from plaiting.analysis.tilt_companions import (
+    combined_p,
+    companions,
+    phase_correlation,
+    pooled_correlation,
+)
 from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
 from plaiting.jsonsafe import json_safe
 from plaiting.scenario import stored_tables
@@ -102,17 +114,14 @@ def bend_wall_series(fs: dict, win: np.ndarray) -> dict[str, np.ndarray]:
             "bend_inner_share": share}
 
 
-def run_answer(path: str, t_from: float | None = None, t_to: float | None = None) -> dict:
-    """The tilt answer of one run file (module docstring) as a dict."""
-    from dem.io.reader import open_run
-    from plaiting.metrics import metrics_of
-    from plaiting.sweep.entry import frame_series
-
-    with open_run(path) as f:
-        met = metrics_of(f, ["bed_tilt", "inner_gap"])
-        fs = frame_series(f)
-        win, lo, hi = _window(f, t_from, t_to)
-        scn = stored_tables(f.attrs)
+def answer_of(met: dict, fs: dict, scn: dict, t_frames, lo: float, hi: float,
+              run: str) -> dict:
+    """The tilt answer (module docstring) of one run's analyses ``met`` (the
+    :func:`plaiting.metrics.metrics_of` dict with ``bed_tilt`` and ``inner_gap``), its frame
+    series ``fs`` (:func:`plaiting.sweep.entry.frame_series`) and scenario tables ``scn``, over
+    the frames (times ``t_frames``, (F,)) at lo <= t <= hi (s); ``run`` names it."""
+    tf = float_array(t_frames)
+    win = (tf >= lo - 1e-9) & (tf <= hi + 1e-9)
     t = float_array(met["bed_tilt"]["deg_series_t"])[win]
     est = {name: estimator_stats(t, float_array(met[g][k])[win])
            for name, (g, k) in ESTIMATORS.items()}
@@ -131,12 +140,45 @@ def run_answer(path: str, t_from: float | None = None, t_to: float | None = None
     comp_series.update(bend_wall_series(fs, win))
     comp_series = {k: v for k, v in comp_series.items() if v is not None and len(v) == len(t)}
     period = float(scn.get("emitter", {}).get("period_s") or 0.0)
-    return {"run": path, "from_s": float(lo), "to_s": float(hi), "estimators": est,
+    return {"run": run, "from_s": float(lo), "to_s": float(hi), "estimators": est,
             "companions": companions(tilt, comp_series),
             "arm_phase": phase_correlation(t, tilt, period) if period else None,
             "means": {k: float(np.nanmean(comp_series[k])) for k in
                       ("bed_level_m", "inner_gap_fraction_of_outlet", "bend_inner_normal_N",
                        "bend_outer_normal_N", "bend_inner_share") if k in comp_series}}
+
+
+def run_answer(path: str, t_from: float | None = None, t_to: float | None = None) -> dict:
+    """The tilt answer of one run file (module docstring) as a dict."""
+    from dem.io.reader import open_run
+    from plaiting.metrics import metrics_of
+    from plaiting.sweep.entry import frame_series
+
+    with open_run(path) as f:
+        met = metrics_of(f, ["bed_tilt", "inner_gap"])
+        fs = frame_series(f)
+        _, lo, hi = _window(f, t_from, t_to)
+        scn = stored_tables(f.attrs)
+        t_frames = f["frames/time_s"][:]
+    return answer_of(met, fs, scn, t_frames, lo, hi, path)
+
+
+def entry_answer(entry: dict, t_from: float | None = None, t_to: float | None = None) -> dict:
+    """The tilt answer of one results-ledger entry (no run file read): its analyses and frame
+    series are the run file's, so the figures are those of :func:`run_answer`."""
+    import tomllib
+
+    from plaiting.sweep.entry import entry_metrics
+
+    fs = (entry.get("series") or {}).get("frames") or {}
+    t_frames = float_array(fs.get("t_s") or [])
+    if not len(t_frames):
+        raise ValueError(f"ledger entry {entry.get('name')}: no frame series")
+    lo = t_from if t_from is not None else float(t_frames[0])
+    hi = t_to if t_to is not None else float(t_frames[-1])
+    scn = tomllib.loads(entry.get("scenario_toml") or "")
+    return answer_of(entry_metrics(entry), fs, scn, t_frames, lo, hi,
+                     f"{entry.get('name')} (ledger)")
 
 
 def pooled(answers: list[dict]) -> dict:
@@ -147,6 +189,31 @@ def pooled(answers: list[dict]) -> dict:
                 if a["estimators"][name]["mean_deg"] is not None]
         out[name] = mean_ci(vals)
     return out
+
+
+def pooled_links(answers: list[dict]) -> dict:
+    """Over runs: each companion's r pooled on Fisher's z with its heterogeneity test
+    (:func:`plaiting.analysis.tilt_companions.pooled_correlation`), and the arm phase's p
+    values joined by Fisher's method (each run at its own sweep period)."""
+    names = [n for a in answers for n in a["companions"]]
+    names = list(dict.fromkeys(names))
+    return {"companions": {n: pooled_correlation([a["companions"][n] for a in answers
+                                                  if n in a["companions"]]) for n in names},
+            "arm_phase": combined_p([(a.get("arm_phase") or {}).get("p_value")
+                                     for a in answers])}
+
+
+def ledger_answers(ledger: str, t_from: float | None, t_to: float | None,
+                   include_stale: bool = False) -> list[dict]:
+    """:func:`entry_answer` of every complete entry of a results ledger (its plan's order;
+    stale entries only with ``include_stale``)."""
+    from plaiting.report.sweep_sources import runs_from_ledger
+    from plaiting.sweep.ledger import read_ledger
+
+    runs, *_ = runs_from_ledger(Path(ledger), THRESHOLD_DEG, include_stale)
+    _, entries, _ = read_ledger(Path(ledger))
+    return [entry_answer(entries[r["name"]], t_from, t_to) for r in runs
+            if r["status"] == "complete" and r["name"] in entries]
 
 
 def _f(x, fmt="{:+.2f}") -> str:
@@ -189,21 +256,47 @@ def markdown(answers: list[dict]) -> str:
         for name, c in pooled(answers).items():
             lines.append(f"| {name} | {_f(c.get('mean'))}° | {_f(c.get('ci_low'))} to "
                          f"{_f(c.get('ci_high'))}° | {c.get('n')} |")
+        links = pooled_links(answers)
+        lines += ["", "| goes with (mass tilt), pooled | r | 95 % interval | runs | N eff | "
+                  "runs disagree (p) | |", "|---|---|---|---|---|---|---|"]
+        for name, c in links["companions"].items():
+            said = {True: "yes", False: "no"}.get(c["goes_with"], "")
+            lines.append(f"| {name} | {_f(c['r'])} | {_f(c['ci_low'])} to {_f(c['ci_high'])} "
+                         f"| {c['runs']} | {_f(c['n_eff'], '{:.0f}')} | "
+                         f"{_f(c['p_heterogeneity'], '{:.2g}')} | {said} |")
+        ph = links["arm_phase"]
+        lines.append(f"| arm phase (each run's period; Fisher's method) | | p "
+                     f"{_f(ph['p'], '{:.2g}')} | {ph['runs']} | | | |")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plaiting.report.tilt_answer",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", help="complete run files (RUN.h5)")
+    ap.add_argument("runs", nargs="*", help="complete run files (RUN.h5)")
+    ap.add_argument("--ledger", default=None,
+                    help="also every complete entry of this results ledger (no run file read)")
+    ap.add_argument("--include-stale", action="store_true",
+                    help="with --ledger: count entries made by code with another fingerprint")
     ap.add_argument("--from", dest="t_from", type=float, default=None,
                     help="window start (s; default: the fill's end)")
     ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
+    if not a.runs and not a.ledger:
+        print("error: runs: give run files or --ledger DIR (a sweep's results ledger)",
+              file=sys.stderr)
+        return 2
+    if a.ledger and not Path(a.ledger).is_dir():
+        print(f"error: --ledger: {a.ledger} is not a folder; give a sweep's results ledger "
+              "(results/<sweep>/)", file=sys.stderr)
+        return 2
     answers = [run_answer(p, a.t_from, a.t_to) for p in a.runs]
+    if a.ledger:
+        answers += ledger_answers(a.ledger, a.t_from, a.t_to, a.include_stale)
     if a.json:
-        print(json.dumps(json_safe({"runs": answers, "pooled": pooled(answers)}), indent=1))
+        print(json.dumps(json_safe({"runs": answers, "pooled": pooled(answers),
+                                    "pooled_links": pooled_links(answers)}), indent=1))
     else:
         print(markdown(answers))
     return 0
