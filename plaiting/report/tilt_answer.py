@@ -143,9 +143,16 @@ def answer_of(met: dict, fs: dict, scn: dict, t_frames, lo: float, hi: float,
     return {"run": run, "from_s": float(lo), "to_s": float(hi), "estimators": est,
             "companions": companions(tilt, comp_series),
             "arm_phase": phase_correlation(t, tilt, period) if period else None,
-            "means": {k: float(np.nanmean(comp_series[k])) for k in
+            "means": {k: _nanmean(comp_series[k]) for k in
                       ("bed_level_m", "inner_gap_fraction_of_outlet", "bend_inner_normal_N",
                        "bend_outer_normal_N", "bend_inner_share") if k in comp_series}}
+
+
+def _nanmean(x: np.ndarray) -> float | None:
+    """Mean over the measured values; None when there are none."""
+    x = np.asarray(x, np.float64)
+    m = np.isfinite(x)
+    return float(x[m].mean()) if m.any() else None
 
 
 def run_answer(path: str, t_from: float | None = None, t_to: float | None = None) -> dict:
