@@ -180,3 +180,16 @@ def test_pooled_correlation_and_combined_p_against_their_formulas():
     assert combined_p([0.5, None, 0.5]) == pytest.approx(
         {"p": math.exp(-x / 2) * (1 + x / 2), "runs": 2})
     assert pooled_correlation([])["r"] is None and combined_p([None])["p"] is None
+
+
+def test_tilt_answer_arguments_are_refused_in_one_line(tmp_path, capsys):
+    """A bad window, a missing file, no input at all: exit 2, one line naming the field."""
+    from plaiting.report.tilt_answer import main
+
+    for argv, said in (([str(tmp_path / "r.h5@3")], "RUN.h5@T0:T1"),
+                       ([str(tmp_path / "r.h5@3:9")], "does not exist"),
+                       ([], "runs:"),
+                       (["--ledger", str(tmp_path / "nope")], "--ledger:")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert said in err and err.startswith("error:") and "\n" not in err

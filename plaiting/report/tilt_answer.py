@@ -15,9 +15,11 @@ record the walls' load), and the arm's sweep phase
 Several runs (seeds) are pooled by their per-run means (mean of means, t interval over
 runs).
 
-    python -m plaiting.report.tilt_answer RUN.h5 [RUN2.h5 ...] [--ledger DIR] [--from T]
-        [--to T] [--json]
+    python -m plaiting.report.tilt_answer RUN.h5[@T0:T1] [RUN2.h5 ...] [--ledger DIR]
+        [--from T] [--to T] [--json]
 
+A run given as ``RUN.h5@T0:T1`` is answered over its own window; the others over
+``--from``/``--to``.
 With ``--ledger DIR`` the complete entries of a results ledger are answered too, from the
 entries alone (their analyses and frame series are the run files'). Over several runs the
 companions are pooled as well: r on Fisher's z weighted by each run's N_eff - 3, with
@@ -280,7 +282,9 @@ def markdown(answers: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plaiting.report.tilt_answer",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="*", help="complete run files (RUN.h5)")
+    ap.add_argument("runs", nargs="*", metavar="RUN.h5[@T0:T1]",
+                    help="complete run files, each with its own window RUN.h5@T0:T1 (s) or "
+                    "over --from/--to")
     ap.add_argument("--ledger", default=None,
                     help="also every complete entry of this results ledger (no run file read)")
     ap.add_argument("--include-stale", action="store_true",
@@ -298,7 +302,20 @@ def main(argv=None) -> int:
         print(f"error: --ledger: {a.ledger} is not a folder; give a sweep's results ledger "
               "(results/<sweep>/)", file=sys.stderr)
         return 2
-    answers = [run_answer(p, a.t_from, a.t_to) for p in a.runs]
+    from plaiting.errors import InputError
+    from plaiting.report.lever_check import parse_run_window
+
+    answers = []
+    for text in a.runs:
+        if "@" in text:
+            try:
+                path, t0, t1 = parse_run_window(text, "RUN.h5@T0:T1")
+            except InputError as exc:
+                print(exc.line(), file=sys.stderr)
+                return 2
+            answers.append(run_answer(path, t0, t1))
+        else:
+            answers.append(run_answer(text, a.t_from, a.t_to))
     if a.ledger:
         answers += ledger_answers(a.ledger, a.t_from, a.t_to, a.include_stale)
     if a.json:
