@@ -235,6 +235,9 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
     res = variant_effects(ledger, from_s=from_s)
     if len(res["settings"]) < 2:
         return res
+    summary.append("A list sweep: each setting changes several keys at once, so the tables "
+                   "per parameter below pool the settings that share a value; the setting "
+                   "against the baseline, paired by seed, is the comparison to read.")
     for s in res["settings"][1:]:
         m = s["against_baseline"]["abs_mean_deg"]
         if m["mean"] is not None and m["ci_low"] is not None:
