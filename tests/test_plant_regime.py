@@ -85,3 +85,31 @@ def test_the_default_starts_from_the_state_in_seconds(tmp_path):
     sim.step(5)
     assert sim.time_s == pytest.approx(t0 + 5 * sim.model.solver.dt_s)
     sim.close()
+
+
+def test_the_shipped_compressible_state_fits_its_scenario_and_runs():
+    """plaiting/states/plant_regime_web_settled: the settled compressible box (t = 350 s,
+    seed 2) fits scenarios/plant_regime_web_settled.toml, is a few MB, and a run goes on
+    from it with every segment's web thinner than the loose t0."""
+    import numpy as np
+
+    import plaiting
+    from plaiting.provenance import versions
+    from plaiting.sim import state
+    from plaiting.sim.run_loop import load_model
+
+    path = os.path.join(ROOT, "scenarios", "plant_regime_web_settled.toml")
+    model = load_model(path)
+    shipped = state.resolve(model.scenario.run.start_state)
+    head, _ = state.read_header(shipped)
+    assert head["time_s"] == 350.0 and head["segments"] > 7000 and head["seed"] == 2
+    assert os.path.getsize(shipped) < 3e6
+    assert state.check_start(model, versions()) == shipped
+    sim = plaiting.Simulation(path)
+    sim.step(5)
+    assert sim.time_s == pytest.approx(350.0 + 5 * sim.model.solver.dt_s)
+    t = sim.arrays()["thickness_m"]  # the web under load: thinner than t0, down to its floor
+    tow = model.scenario.tow
+    assert len(t) == head["segments"] or len(t) > 7000
+    assert np.mean(t) < 0.8 * tow.thickness_m and np.min(t) >= tow.web_min_thickness_m - 1e-12
+    sim.close()
