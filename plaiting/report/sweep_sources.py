@@ -110,6 +110,16 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
     return runs, keys, info, notes
 
 
+def complete_entries(runs: list[dict], ledger: Path) -> list[tuple[dict, dict]]:
+    """(run, entry) of every ``complete`` run of :func:`runs_from_ledger`'s list, in the plan's
+    order, with the ledger entry it came from."""
+    from plaiting.sweep.ledger import read_ledger
+
+    _, entries, _ = read_ledger(ledger)
+    return [(r, entries[r["name"]]) for r in runs
+            if r["status"] == "complete" and r["name"] in entries]
+
+
 def _tilt_series(path: Path) -> tuple[list, list, str | None]:
     """(t, deg, reason) of a run file's bed tilt: its stored analysis while that matches the
     file (:func:`plaiting.analysis.run_metrics.stored_metrics`), else analysed now."""

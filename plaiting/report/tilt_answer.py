@@ -216,13 +216,10 @@ def ledger_answers(ledger: str, t_from: float | None, t_to: float | None,
                    include_stale: bool = False) -> list[dict]:
     """:func:`entry_answer` of every complete entry of a results ledger (its plan's order;
     stale entries only with ``include_stale``)."""
-    from plaiting.report.sweep_sources import runs_from_ledger
-    from plaiting.sweep.ledger import read_ledger
+    from plaiting.report.sweep_sources import complete_entries, runs_from_ledger
 
     runs, *_ = runs_from_ledger(Path(ledger), THRESHOLD_DEG, include_stale)
-    _, entries, _ = read_ledger(Path(ledger))
-    return [entry_answer(entries[r["name"]], t_from, t_to) for r in runs
-            if r["status"] == "complete" and r["name"] in entries]
+    return [entry_answer(e, t_from, t_to) for _, e in complete_entries(runs, Path(ledger))]
 
 
 def _f(x, fmt="{:+.2f}") -> str:

@@ -45,6 +45,7 @@ import numpy as np
 
 from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci, t975
 from plaiting.jsonsafe import json_safe
+from plaiting.report.tilt_answer import _f, bend_wall_series
 
 THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0
@@ -111,12 +112,12 @@ def _v_over_u(entry: dict, lo: float, hi: float) -> float | None:
 
 def _inner_share(entry: dict, lo: float, hi: float) -> float | None:
     fr, w = _frames(entry, lo, hi)
-    inner = float_array(fr.get("bend_inner_normal_N") or [])
-    outer = float_array(fr.get("bend_outer_normal_N") or [])
-    if len(inner) != len(w) or len(outer) != len(w) or not w.any():
+    walls = bend_wall_series(fr, w) if w.any() else {}
+    if not walls:
         return None
-    tot = float(np.nansum(inner[w]) + np.nansum(outer[w]))
-    return float(np.nansum(inner[w]) / tot) if tot > 0 else None
+    inner = float(np.nansum(walls["bend_inner_normal_N"]))
+    tot = inner + float(np.nansum(walls["bend_outer_normal_N"]))
+    return inner / tot if tot > 0 else None
 
 
 def _label(params: dict, base: dict) -> str:
@@ -159,8 +160,7 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
                     estimator: str = "mass", baseline: int = 0,
                     include_stale: bool = False) -> dict:
     """Per setting, per seed and paired against the baseline (module docstring), as a dict."""
-    from plaiting.report.sweep_sources import runs_from_ledger
-    from plaiting.sweep.ledger import read_ledger
+    from plaiting.report.sweep_sources import complete_entries, runs_from_ledger
 
     ledger = Path(ledger)
     if not ledger.is_dir():
@@ -172,18 +172,21 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
     if not runs:
         raise VariantError(f"ledger: {ledger} names no runs (no sweep.json and no entries); "
                            "run the sweep first")
-    _, entries, _ = read_ledger(ledger)
+    done = complete_entries(runs, ledger)
     points: list[tuple] = []
     by_point: dict[tuple, dict] = {}
-    for r in runs:
+
+    def point(r: dict) -> dict:
         key = tuple(r["params"].get(k) for k in keys)
         if key not in by_point:
             points.append(key)
             by_point[key] = {"params": dict(r["params"]), "runs": {}, "planned": 0}
-        by_point[key]["planned"] += 1
-        if r["status"] == "complete" and r["name"] in entries:
-            by_point[key]["runs"][r["seed"]] = run_stats(entries[r["name"]], estimator,
-                                                         from_s, to_s)
+        return by_point[key]
+
+    for r in runs:
+        point(r)["planned"] += 1
+    for r, e in done:
+        point(r)["runs"][r["seed"]] = run_stats(e, estimator, from_s, to_s)
     if not 0 <= baseline < len(points):
         raise VariantError(f"--baseline: {baseline} is not a setting of this sweep; give 0 to "
                            f"{len(points) - 1} (the plan's order)")
@@ -199,21 +202,14 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
         if i != baseline:
             row["against_baseline"] = {st: paired(p["runs"], base["runs"], st) for st in STATS}
         settings.append(row)
-    done = [e for e in entries.values() if any(e.get("name") == r["name"] and
-                                                r["status"] == "complete" for r in runs)]
-    walls = [float(e["wall_s"]) for e in done if isinstance(e.get("wall_s"), (int, float))]
-    left = sum(1 for r in runs if r["status"] != "complete")
+    walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
+    left = len(runs) - len(done)
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
             "progress": {"planned": len(runs), "done": len(runs) - left, "left": left,
                          "median_wall_s_per_run": med,
                          "wall_h_left": med * left / 3600.0 if med is not None else None}}
-
-
-def _f(x, fmt="{:+.2f}") -> str:
-    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
-        fmt.format(x)
 
 
 def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
