@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from plaiting.analysis.tilt_stats import t975
 from plaiting.report.variant_effects import main, run_stats, variant_effects
 from plaiting.sweep.fingerprint import current_fingerprint
 
@@ -60,7 +61,10 @@ def test_paired_by_seed_finds_an_effect_the_seed_spread_hides(tmp_path):
     base, var = res["settings"]
     assert var["over_seeds"]["mean_deg"]["ci_low"] < base["over_seeds"]["mean_deg"]["mean"]
     d = var["against_baseline"]["mean_deg"]
-    assert d["n"] == 4 and d["noise"] == "seeds"
+    # the seeds agree within their time noise: pooled on it (the model-free t over seeds
+    # beside it agrees here)
+    assert d["n"] == 4 and d["noise"] == "time, 4 seeds"
+    assert d["t_over_seeds"]["ci_high"] < 0
     assert d["mean"] == pytest.approx(-1.0, abs=0.05)
     assert d["ci_high"] < 0 and d["verdict"] == "reduces"
     # every tilt here is > 5 degrees in magnitude at seeds 2-4: mean |tilt| follows the mean
@@ -77,7 +81,9 @@ def test_one_seed_uses_the_runs_time_noise_and_says_so(tmp_path):
     d = res["settings"][1]["against_baseline"]["mean_deg"]
     assert d["noise"] == "time (one seed)" and d["n"] == 1
     r0, r1 = (res["settings"][i]["per_seed"][0] for i in (0, 1))
-    h = 1.96 * np.hypot(r0["mean_deg_se"], r1["mean_deg_se"])
+    # t on the two runs' block degrees of freedom (12 blocks of 5 s each: 11 + 11)
+    assert r0["mean_deg_dof"] + r1["mean_deg_dof"] == 22
+    h = t975(22) * np.hypot(r0["mean_deg_se"], r1["mean_deg_se"])
     assert d["ci_high"] - d["ci_low"] == pytest.approx(2 * h)
     assert d["verdict"] == "unresolved"  # two draws of the same noise
 

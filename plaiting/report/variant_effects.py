@@ -17,13 +17,21 @@ its parent's trajectory: start the window after the bend's residence):
 - ``bend_inner_share``: the bend's inner wall's share of the two bend walls' normal load
   (runs that record the walls' load).
 
+- ``bed_tau``: the outlet bed's plug order (Kendall tau of laid time against depth, per frame;
+  1 = laid in order) from the layer-order analysis, where the entry has it.
+
 Per setting: the mean over seeds with its t interval. Per non-baseline setting and statistic:
-the paired differences over the seeds both have. With two or more seeds the interval is the
-t interval of the paired differences (the spread over seeds, the number to trust); with one
-seed it is the two runs' time noise only (their block SEs combined, normal 95 %), said so.
-Verdict on mean |tilt| and on the share beyond 5 degrees: ``reduces`` / ``raises`` when the
-interval excludes zero, else ``unresolved`` with the seeds a 1 degree (5 %) half-width would
-need at the paired spread seen.
+the paired differences over the seeds both have, each seed's with its time noise (the two
+runs' block SEs combined). The reported effect pools them
+(:func:`plaiting.analysis.pooled_effect.pooled_effect`: inverse-variance weights, a
+DerSimonian-Laird seed-to-seed term where the seeds disagree beyond their noise, Cochran's
+test of that); ``noise`` says which: ``time, N seeds`` (the seeds agree within their time
+noise) or ``seeds`` (they do not: the spread over seeds widens it). Beside it, with two or
+more seeds, ``t_over_seeds``: the t interval of the paired differences, which assumes
+nothing about the time noise and needs many seeds to be narrow. Verdict on mean |tilt| and
+on the share beyond 5 degrees, from the pooled interval: ``reduces`` / ``raises`` when it
+excludes zero, else ``unresolved`` with the seeds a 1 degree (5 %) half-width would need at
+the per-seed noise seen.
 
 Progress: the runs the plan names, the runs with a valid entry, and the wall time the rest
 would take at the median wall time of the entries so far (on the machines that made them).
@@ -43,7 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci, t975
+from plaiting.analysis.pooled_effect import pooled_effect, seeds_for
+from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
 from plaiting.jsonsafe import json_safe
 from plaiting.report.tilt_answer import _f, bend_wall_series
 
@@ -51,20 +60,23 @@ THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0
 ESTIMATORS = {"grid": "deg_series", "mass": "mass_deg_series",
               "mass_domed": "mass_deg_domed_series"}
-STATS = ("mean_deg", "abs_mean_deg", "frac_beyond")
+STATS = ("mean_deg", "abs_mean_deg", "frac_beyond", "bed_tau")
 #: the half-width (95 %) a verdict is sized for, per statistic
-RESOLVE = {"mean_deg": 1.0, "abs_mean_deg": 1.0, "frac_beyond": 0.05}
+RESOLVE = {"mean_deg": 1.0, "abs_mean_deg": 1.0, "frac_beyond": 0.05, "bed_tau": 0.05}
 
 
 class VariantError(ValueError):
     """A bad argument: the message names it and the fix."""
 
 
-def _block(t: np.ndarray, v: np.ndarray) -> tuple[float | None, float | None]:
-    """(mean of the 5 s block means, its SE) of one series; (None, None) when unmeasured."""
+def _block(out: dict, stat: str, t: np.ndarray, v: np.ndarray) -> None:
+    """``out[stat]``: the mean of the 5 s block means of one series, ``stat_se`` its SE and
+    ``stat_dof`` that SE's degrees of freedom (blocks - 1); None when unmeasured."""
     b = block_mean_se(t, v, BLOCK_S)
     means = b.get("block_means") or []
-    return (float(np.mean(means)) if means else None), b.get("se")
+    out[stat] = float(np.mean(means)) if means else None
+    out[stat + "_se"] = b.get("se")
+    out[stat + "_dof"] = len(means) - 1 if b.get("se") is not None else None
 
 
 def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | None) -> dict:
@@ -83,10 +95,16 @@ def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | N
     meas = np.isfinite(deg)
     out = {"seed": entry.get("seed"), "name": entry.get("name"), "n_frames": int(meas.sum()),
            "from_s": float(t[0]) if len(t) else None, "to_s": float(t[-1]) if len(t) else None}
-    out["mean_deg"], out["mean_deg_se"] = _block(t, deg)
-    out["abs_mean_deg"], out["abs_mean_deg_se"] = _block(t, np.abs(deg))
+    _block(out, "mean_deg", t, deg)
+    _block(out, "abs_mean_deg", t, np.abs(deg))
     beyond = np.where(meas, (np.abs(deg) > THRESHOLD_DEG).astype(np.float64), np.nan)
-    out["frac_beyond"], out["frac_beyond_se"] = _block(t, beyond)
+    _block(out, "frac_beyond", t, beyond)
+    lo_order = (entry_metrics(entry).get("layer_order") or {}).get("bed_order") or {}
+    tt = float_array(lo_order.get("series_t") or [])
+    tau = float_array(lo_order.get("bed_tau_series") or [])
+    k = min(len(tt), len(tau))
+    ww = (tt[:k] >= lo) & (tt[:k] <= hi)
+    _block(out, "bed_tau", tt[:k][ww], tau[:k][ww])
     out["v_over_u"] = _v_over_u(entry, lo, hi)
     out["bend_inner_share"] = _inner_share(entry, lo, hi)
     return out
@@ -131,28 +149,31 @@ def paired(var: dict[int, dict], base: dict[int, dict], stat: str) -> dict:
                    and base[s][stat] is not None)
     d = [var[s][stat] - base[s][stat] for s in seeds]
     out = {"seeds": seeds, "n": len(seeds), "mean": None, "ci_low": None, "ci_high": None,
-           "spread": None, "noise": None, "verdict": None, "seeds_needed": None}
+           "noise": None, "verdict": None, "seeds_needed": None, "pooled": None,
+           "t_over_seeds": None}
     if not seeds:
         return out
-    if len(seeds) >= 2:
-        c = mean_ci(d)
-        out.update(mean=c["mean"], ci_low=c["ci_low"], ci_high=c["ci_high"], spread=c["std"],
-                   noise="seeds")
-        if c["std"] is not None and c["std"] > 0:
-            need = len(seeds)
-            while need < 1000 and t975(need - 1) * c["std"] / math.sqrt(need) > RESOLVE[stat]:
-                need += 1
-            out["seeds_needed"] = need
-    else:
-        s = seeds[0]
-        se_v, se_b = var[s][stat + "_se"], base[s][stat + "_se"]
-        out["mean"] = d[0]
-        if se_v is not None and se_b is not None:
-            h = 1.96 * math.hypot(se_v, se_b)
-            out.update(ci_low=d[0] - h, ci_high=d[0] + h, noise="time (one seed)")
-    if out["ci_low"] is not None:
+    var_d, dof = [], []
+    for s in seeds:
+        se = (var[s].get(stat + "_se"), base[s].get(stat + "_se"))
+        nd = (var[s].get(stat + "_dof"), base[s].get(stat + "_dof"))
+        ok = None not in se and None not in nd
+        var_d.append(se[0] ** 2 + se[1] ** 2 if ok else None)
+        dof.append(nd[0] + nd[1] if ok else None)
+    p = pooled_effect(d, var_d, dof)
+    out["pooled"] = p
+    out["mean"] = p["mean"] if p["mean"] is not None else float(np.mean(d))
+    if p["ci_low"] is not None:
+        out.update(ci_low=p["ci_low"], ci_high=p["ci_high"],
+                   noise="seeds" if (p["tau"] or 0) > 0 else
+                   "time (one seed)" if p["n"] == 1 else f"time, {p['n']} seeds")
         out["verdict"] = ("reduces" if out["ci_high"] < 0 else "raises" if out["ci_low"] > 0
                           else "unresolved")
+        out["seeds_needed"] = seeds_for(p["se_per_seed"], RESOLVE[stat], len(seeds))
+    if len(seeds) >= 2:
+        c = mean_ci(d)
+        out["t_over_seeds"] = {"mean": c["mean"], "ci_low": c["ci_low"],
+                               "ci_high": c["ci_high"], "spread": c["std"]}
     return out
 
 
@@ -234,9 +255,10 @@ def setting_table(res: dict) -> tuple[list[str], list[list[str]]]:
         o = s["over_seeds"]
         rows.append([s["label"], f"{s['done']} of {s['planned']}",
                      _ci(o["mean_deg"], "{:+.2f}"), _ci(o["abs_mean_deg"], "{:.2f}"),
-                     _ci(o["frac_beyond"], "{:.0f}", 100), _ci(o["v_over_u"], "{:.2f}")])
+                     _ci(o["frac_beyond"], "{:.0f}", 100), _ci(o["v_over_u"], "{:.2f}"),
+                     _ci(o["bed_tau"], "{:.2f}")])
     return (["setting", "seeds", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (%)",
-             "V / U"], rows)
+             "V / U", "bed order tau"], rows)
 
 
 def paired_table(res: dict) -> tuple[list[str], list[list[str]]]:
@@ -249,9 +271,12 @@ def paired_table(res: dict) -> tuple[list[str], list[list[str]]]:
         m = a["abs_mean_deg"]
         rows.append([s["label"], str(m["n"]), _ci(a["mean_deg"], "{:+.2f}"),
                      _ci(m, "{:+.2f}"), _ci(a["frac_beyond"], "{:+.0f}", 100),
-                     m["noise"] or "n/a", f"{_verdict(m)}; {_verdict(a['frac_beyond'])}"])
+                     _ci(a["bed_tau"], "{:+.2f}"), m["noise"] or "n/a",
+                     f"{_verdict(m)}; {_verdict(a['frac_beyond'])}",
+                     _ci(m["t_over_seeds"] or {}, "{:+.2f}")])
     return (["setting", "seeds", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (points)",
-             "noise", "verdict (abs tilt; beyond 5°)"], rows)
+             "bed order tau", "noise", "verdict (abs tilt; beyond 5°)",
+             "abs tilt, t over seeds (°)"], rows)
 
 
 def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
@@ -263,9 +288,10 @@ def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
                          f"{_f(r['from_s'], '{:g}')}–{_f(r['to_s'], '{:g}')}",
                          f"{_f(r['mean_deg'])} ± {_f(r['mean_deg_se'], '{:.2f}')}",
                          _f(r["abs_mean_deg"], "{:.2f}"), _f(r["frac_beyond"], "{:.0%}"),
-                         _f(r["v_over_u"], "{:.2f}"), _f(r["bend_inner_share"], "{:.2f}")])
+                         _f(r["v_over_u"], "{:.2f}"), _f(r["bend_inner_share"], "{:.2f}"),
+                         _f(r["bed_tau"], "{:.2f}")])
     return (["setting", "seed", "window (s)", "mean tilt (°)", "mean abs tilt (°)",
-             "beyond 5°", "V / U", "bend inner share"], rows)
+             "beyond 5°", "V / U", "bend inner share", "bed order tau"], rows)
 
 
 def headline(res: dict) -> str:
