@@ -18,7 +18,9 @@ from dem.io.reader import open_run
 from dem.io.runfile import read_frame
 from tests.conftest import fill_fs
 
-FREE_BYTES = 1_700_000  # room for part of the run below
+# room for part of the run below: its file (~1.1 MB), a commit's journal (~1.1 MB: the
+# partly filled chunks it rewrites) and its checkpoints
+FREE_BYTES = 2_500_000  # stops after a few frames: 2.3 MB stops at the first, 2.7 MB never
 
 
 def _jbox(*args, cwd=None):

@@ -16,6 +16,10 @@ there, and the attributes a command reports must be what the writer writes (``st
 of its four words, ``steps`` a count, ``wall_s`` a duration, ``guards`` a JSON object). Any
 failure is one :class:`RunFileError`: what is wrong, and how to fix it.
 
+A killed run's partial whose last commit was cut short has a journal beside it
+(:mod:`dem.io.journal`): it is opened through the journal, read-only, so the reader sees that
+commit whole and writes nothing; opened "r+" (a writer), the journal is applied first.
+
 What cannot be checked: HDF5's earliest file format (the one runs write, so that a killed
 run stays readable) has no checksums on its own structures; a flipped byte there shows as
 an unreadable object, or lands where nothing is read (the numbers are then the same).
@@ -35,6 +39,7 @@ import h5py
 import numpy as np
 
 from dem.io.digests import attrs_digest, meta_digest
+from dem.io.journal import JournaledFile, JournalError, has_journal
 from dem.io.runfile import FRAME_STATS, OPTIONAL_ROW_DATASETS, ROW_DATASETS, SCHEMA_VERSION
 
 READABLE_SCHEMAS = (1, 2, 3)
@@ -83,10 +88,22 @@ def open_run(path: str, mode: str = "r", *, verify: bool = True) -> h5py.File:
         raise RunFileError(path, "no such file", "check the path")
     if os.path.isdir(path):
         raise RunFileError(path, "it is a directory", "give the run file (RUN.h5) inside it")
+    src = path
     try:
-        size = os.path.getsize(path)
-        with open(path, "rb") as fh:
-            head = fh.read(8)
+        if has_journal(path):  # a commit a kill cut short
+            if mode == "r":  # read it through its journal
+                src = JournaledFile(path, "r")
+            else:  # a writer redoes it first
+                JournaledFile(path, "r+").close()
+        if isinstance(src, JournaledFile):
+            size, head = src.size, src.read(8)
+            src.seek(0)
+        else:
+            size = os.path.getsize(path)
+            with open(path, "rb") as fh:
+                head = fh.read(8)
+    except JournalError as exc:
+        raise RunFileError(path, f"{_short(exc)}", DAMAGED_FIX) from None
     except OSError as exc:
         raise RunFileError(path, f"cannot read it: {_short(exc)}", "check its permissions"
                            ) from None
@@ -95,7 +112,7 @@ def open_run(path: str, mode: str = "r", *, verify: bool = True) -> h5py.File:
     if head != b"\x89HDF\r\n\x1a\n":
         raise RunFileError(path, "not an HDF5 file")
     try:
-        f = h5py.File(path, mode)
+        f = h5py.File(src, mode)
     except OSError as exc:
         raise RunFileError(path, f"damaged or truncated HDF5: {_short(exc)}") from None
     try:

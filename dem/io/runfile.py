@@ -62,7 +62,11 @@ checksums, /tow one row short of the last frame's ids) are still read.
 Per-frame and per-step datasets are chunked and resizable. The file is written under a
 temporary name (``<name>.partial``) and flushed after every frame, so a killed run leaves a
 readable file with every flushed frame; a finished (or interrupted) run is renamed to its
-final name.
+final name. HDF5 writes a flush as many separate writes, and a kill between two of them
+would leave a file of two flushes (or one HDF5 will not open), so the writer writes through
+a :class:`dem.io.journal.JournaledFile`: each flush is a commit, on disk whole or not at
+all, and a kill during a commit leaves a journal the next reader reads through and the next
+writer redoes.
 """
 
 from __future__ import annotations
@@ -75,6 +79,7 @@ import h5py
 import numpy as np
 
 from dem.io.digests import MUTABLE_ATTRS, attrs_digest, meta_digest  # noqa: F401 (re-exported)
+from dem.io.journal import JournaledFile
 
 SCHEMA_VERSION = 3  # 3: every attribute checksummed, the promised datasets named
 # every dataset: checksums. No compression: a compressed chunk that changes size moves, and
@@ -157,8 +162,12 @@ class RunFileWriter:
         get /frames/thickness_m (a compressible web)."""
         self.path = path
         self.tmp_path = path + ".partial"
-        # default (earliest) format: no "open for write" flag, so a killed file stays readable
-        f = h5py.File(self.tmp_path, "w")
+        # default (earliest) format: no "open for write" flag, so a killed file stays readable;
+        # written through a journal, so each flush reaches the disk whole; made under
+        # another name and moved to tmp_path once its first commit is on disk, so a partial
+        # is never an empty file
+        self.jf = JournaledFile(self.tmp_path + ".new", "w")
+        f = h5py.File(self.jf, "w")
         self.f = f
         f.attrs["schema_version"] = SCHEMA_VERSION
         f.attrs["status"] = "running"
@@ -222,6 +231,7 @@ class RunFileWriter:
         self._n_contacts = 0
         self._n_tow_written = 0
         self.flush()
+        self.jf.rename(self.tmp_path)
 
     # -- resuming ---------------------------------------------------------------------------
     def counts(self) -> dict[str, int]:
@@ -232,8 +242,11 @@ class RunFileWriter:
         return c
 
     def bytes_bound(self, n_rows: int, n_series: int, n_tow: int, n_contacts: int = 0) -> int:
-        """Most file space the next frame (``n_rows`` segment rows, ``n_contacts``), the
-        ``n_series`` buffered steps and a tow of ``n_tow`` segments, then closing, can take."""
+        """Most disk space the next frame (``n_rows`` segment rows, ``n_contacts``), the
+        ``n_series`` buffered steps and a tow of ``n_tow`` segments, then closing, can take:
+        what the file can grow by, plus the commit's journal, which holds every page the
+        commit changes until the file has them: the new chunks again, the tow arrays
+        (rewritten whole), each partly filled last chunk (rewritten in place)."""
         fr, b = self.frames, 0
         rows = ROW_DATASETS + tuple(k for k in OPTIONAL_ROW_DATASETS if k in fr)
         for name in rows:
@@ -251,7 +264,13 @@ class RunFileWriter:
         if self.contacts is not None:
             for name, ds in self.contacts.items():
                 b += _touched_bytes(ds, 1 if name in ("start", "count") else n_contacts)
-        return b
+        # the journal: the new chunks again, every partly filled last chunk, the tow
+        groups = [fr, self.series] + ([self.contacts] if self.contacts else [])
+        last_chunks = sum(ds.chunks[0] * ds.dtype.itemsize * int(np.prod(ds.shape[1:],
+                                                                           dtype=np.int64))
+                          for g in groups for ds in g.values() if ds.shape[0] % ds.chunks[0])
+        tow = sum(ds.dtype.itemsize * max(n_tow, ds.shape[0], 1) for ds in self.tow.values())
+        return 2 * b + tow + last_chunks
 
     def cut(self, counts: dict[str, int]) -> None:
         """Shrink every growing dataset back to ``counts`` (a checkpoint's, or the last
@@ -277,7 +296,8 @@ class RunFileWriter:
         self = cls.__new__(cls)
         self.path = path
         self.tmp_path = path + ".partial"
-        f = h5py.File(self.tmp_path, "r+")
+        self.jf = JournaledFile(self.tmp_path, "r+")  # redoes a commit a kill cut short
+        f = h5py.File(self.jf, "r+")
         self.f = f
         self.tow, self.frames, self.series = f["tow"], f["frames"], f["series"]
         self.contacts = f["contacts"] if "contacts" in f else None
@@ -382,8 +402,11 @@ class RunFileWriter:
         self.f.attrs["attrs_sha256"] = attrs_digest(self.f)
 
     def flush(self) -> None:
+        """Write the digests, flush HDF5 and commit: on disk whole, or (a kill, a full disk)
+        not at all."""
         self._digests()
         self.f.flush()
+        self.jf.commit()
         self.flushed = self.counts()  # what a failed later write is cut back to
         n = self.flushed["frames"]
         self.flushed_time_s = float(self.frames["time_s"][n - 1]) if n else 0.0
@@ -395,6 +418,8 @@ class RunFileWriter:
         self._digests()
         self.f.flush()
         self.f.close()
+        self.jf.commit()
+        self.jf.close()
         os.replace(self.tmp_path, self.path)
         return self.path
 

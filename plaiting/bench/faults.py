@@ -144,7 +144,10 @@ def disk_full(work: Path, scn: Path) -> None:
             out = mnt / "r.h5"
             r = jbox("run", str(scn), "-o", str(out), "--quiet", "--sim-time", "6")
             names = sorted(os.listdir(mnt))
-            ok = r.returncode == 1 and one_line(r.stderr)
+            if free < 1_000_000:  # the estimate does not fit: refused before the first step
+                ok = r.returncode == 2 and one_line(r.stderr) and names == ["filler"]
+            else:  # stops at a frame whose writes would not fit, keeping what it wrote
+                ok = r.returncode == 1 and one_line(r.stderr)
             ok &= not [x for x in names if x.endswith((".tmp", ".lock"))]
             partial = out if out.exists() else Path(str(out) + ".partial")
             rc, _, _ = inproc("analyse", str(partial), "--only", "run")
