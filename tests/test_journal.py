@@ -38,15 +38,23 @@ def _new(f: h5py.File) -> None:
                      fletcher32=True)
 
 
+def _journaled(path: str, commits: int) -> tuple[JournaledFile, h5py.File]:
+    """A new file written through a journal, ``commits`` appends each flushed and
+    committed; returns both still open."""
+    jf = JournaledFile(path, "w")
+    f = h5py.File(jf, "w")
+    _new(f)
+    for k in range(commits):
+        _append(f, k)
+        f.flush()
+        jf.commit()
+    return jf, f
+
+
 def test_the_bytes_are_hdf5s_own(tmp_path):
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
-    jf = JournaledFile(str(a), "w")
-    with h5py.File(jf, "w") as f:
-        _new(f)
-        for k in range(30):
-            _append(f, k)
-            f.flush()
-            jf.commit()
+    jf, f = _journaled(str(a), 30)
+    f.close()
     jf.commit()
     jf.close()
     with h5py.File(b, "w") as f:
@@ -60,13 +68,7 @@ def test_the_bytes_are_hdf5s_own(tmp_path):
 
 def test_writes_not_committed_never_reach_the_disk(tmp_path):
     p = tmp_path / "a.h5"
-    jf = JournaledFile(str(p), "w")
-    f = h5py.File(jf, "w")
-    _new(f)
-    for k in range(3):
-        _append(f, k)
-        f.flush()
-        jf.commit()
+    jf, f = _journaled(str(p), 3)
     on_disk = p.read_bytes()
     for k in range(3, 40):  # HDF5 writes plenty here, and at its own close
         _append(f, k)
@@ -83,23 +85,15 @@ def _cut_short(tmp_path, monkeypatch) -> tuple[str, bytes]:
     """A file whose last commit was killed after its journal, one write into applying it;
     returns the path and the bytes a whole commit gives."""
     p = str(tmp_path / "a.h5")
-    jf = JournaledFile(p, "w")
-    f = h5py.File(jf, "w")
-    _new(f)
-    for k in range(5):
-        _append(f, k)
-        f.flush()
-        jf.commit()
+    jf, f = _journaled(p, 5)
     for k in range(5, 12):
         _append(f, k)
     f.flush()
     whole = tmp_path / "whole.h5"
     shutil.copy(p, whole)
     real = os.pwrite
-    calls = []
 
     def dying(fd, data, off):
-        calls.append(off)
         real(fd, data[: len(data) // 2], off)
         raise KeyboardInterrupt  # the process dies half-way through this write
 
