@@ -301,9 +301,10 @@ def headline(res: dict) -> str:
     if res["to_s"] is not None:
         win += f", t <= {res['to_s']:g} s"
     return (f"{res['estimator']} estimator, {win}; {pr['done']} of {pr['planned']} planned "
-            "runs done" + (f", {pr['left']} left: ~{pr['wall_h_left']:.1f} h of wall time at "
+            "runs done" + (f", {pr['left']} left: ~{pr['wall_h_left']:.1f} h of one worker at "
                            f"the median {pr['median_wall_s_per_run'] / 60:.0f} min per run so "
-                           "far" if pr["wall_h_left"] is not None and pr["left"] else "") + ".")
+                           "far (half that with two workers on two free cores)"
+                           if pr["wall_h_left"] is not None and pr["left"] else "") + ".")
 
 
 def _md(table: tuple[list[str], list[list[str]]]) -> list[str]:
