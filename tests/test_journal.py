@@ -177,14 +177,15 @@ def _kills(small_scenario, tmp_path, points):
     partial = str(out) + ".partial"
     seen = []
     for syscall, n in points:
-        for p in (str(out), partial, partial + ".journal"):
+        for p in (str(out), partial, partial + ".journal", partial + ".new"):
             if os.path.exists(p):
                 os.remove(p)
         _kill_at(small_scenario, out, syscall, n)
         if out.exists():
             continue  # the run ended before that call
-        if os.path.getsize(partial) == 0 and not has_journal(partial):
-            seen.append((syscall, n, 0, False))  # killed before its first commit
+        if not os.path.exists(partial):  # killed before its first commit: nothing kept
+            assert not has_journal(partial)
+            seen.append((syscall, n, 0, False))
             continue
         try:
             seen.append((syscall, n, _frames(partial), has_journal(partial)))
