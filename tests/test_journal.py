@@ -215,3 +215,38 @@ def test_a_run_killed_at_every_commit_call_keeps_every_committed_frame(small_sce
                   [(c, n) for c in ("pwrite64", "write", "rename", "fsync")
                    for n in range(2, 16)])
     assert len(seen) >= 20
+
+
+def test_random_writes_truncations_and_commits_match_a_plain_buffer(tmp_path):
+    # the file object against a bytearray model: what it reads, and what the disk holds
+    # after each commit, over random writes, truncations and commits across page edges
+    rng = np.random.default_rng(3)
+    p = str(tmp_path / "r.bin")
+    jf = JournaledFile(p, "w", durable=False)
+    model = bytearray()
+    for step in range(400):
+        op = rng.integers(0, 10)
+        if op < 6:  # a write somewhere up to a little past the end
+            at = int(rng.integers(0, len(model) + 3 * journal.PAGE))
+            data = rng.integers(0, 256, int(rng.integers(1, 3 * journal.PAGE))).astype(
+                np.uint8).tobytes()
+            if at > len(model):
+                model += bytes(at - len(model))
+            model[at: at + len(data)] = data
+            jf.seek(at)
+            jf.write(data)
+        elif op < 7:
+            size = int(rng.integers(0, len(model) + 1))
+            del model[size:]
+            jf.truncate(size)
+        elif op < 8:
+            jf.commit()
+            assert open(p, "rb").read() == bytes(model), step
+        else:
+            at = int(rng.integers(0, len(model) + 1))
+            n = int(rng.integers(0, 2 * journal.PAGE))
+            jf.seek(at)
+            assert jf.read(n) == bytes(model[at: at + n]), step
+    jf.commit()
+    jf.close()
+    assert open(p, "rb").read() == bytes(model)
