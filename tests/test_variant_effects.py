@@ -106,6 +106,12 @@ def test_matches_the_analysers_own_figures_on_a_real_entry():
     assert r["mean_deg"] == pytest.approx(steady["mean_deg"], abs=1e-9)
     assert r["mean_deg_se"] == pytest.approx(steady["se_block_deg"], rel=1e-9)
     assert r["frac_beyond"] == pytest.approx(steady["frac_beyond"], abs=1e-9)
+    # the bed's plug order over the whole run: the layer-order analyser's frame mean (its
+    # 120 frames fill 12 blocks of 5 s, so the mean of block means is the frame mean)
+    order = e["metrics"]["layer_order"]["bed_order"]["bed_tau"]
+    whole = run_stats(e, "mass", None, None)
+    assert order["n_frames"] == 120 and whole["bed_tau_dof"] == 11
+    assert whole["bed_tau"] == pytest.approx(order["mean"], abs=1e-9)
 
 
 def test_cli_markdown_json_and_one_line_errors(tmp_path, capsys):
