@@ -2,13 +2,14 @@
 compression, on the same run.
 
     python -m plaiting.bench.filters [--scenario scenarios/scaled_box.toml] [--sim-time 20]
-        [--repeats 2]
+        [--repeats 2] [--from-run RUN.h5]
 
 The scenario is run once; then its frames, series and tow records are written again into a
 fresh run file under each configuration (the same numbers, frame by frame, with a flush
 after each as a run does), and the file size and the time spent writing are reported (best
-and worst of ``--repeats``). Timing only the writes keeps the physics, which costs far more
-and varies more, out of the comparison. Run
+and worst of ``--repeats``). ``--from-run RUN.h5`` replays an existing run file instead of
+running the scenario (e.g. a plant-regime run's frames of ~7 600 segments). Timing only the
+writes keeps the physics, which costs far more and varies more, out of the comparison. Run
 files use Fletcher-32 alone (:data:`dem.io.runfile.FILTERS`): see docs/cli.md (Run file) for
 the figures and why compression was left off.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 
@@ -59,20 +61,22 @@ def _replay(src: str, out: str) -> float:
     return time.perf_counter() - t0
 
 
-def measure(scenario: str, sim_time_s: float, repeats: int) -> list[dict]:
+def measure(scenario: str, sim_time_s: float, repeats: int,
+            from_run: str | None = None) -> list[dict]:
     from dem.io import runfile
-    from plaiting.scenario import load
-    from plaiting.sim.model import compile_model
-    from plaiting.sim.run_loop import execute
 
-    model = compile_model(load(scenario, [f"run.sim_time_s={sim_time_s}",
-                                          "run.checkpoint_interval_s=0"]))
     saved = dict(runfile.FILTERS)
     rows = []
     try:
         with tempfile.TemporaryDirectory() as d:
-            src = os.path.join(d, "src.h5")
-            execute(model, src)
+            src = from_run or os.path.join(d, "src.h5")
+            if from_run is None:
+                from plaiting.scenario import load
+                from plaiting.sim.model import compile_model
+                from plaiting.sim.run_loop import execute
+
+                execute(compile_model(load(scenario, [f"run.sim_time_s={sim_time_s}",
+                                                      "run.checkpoint_interval_s=0"])), src)
             for name, filters in CONFIGS.items():
                 runfile.FILTERS.clear()
                 runfile.FILTERS.update(filters)
@@ -95,10 +99,21 @@ def main() -> None:
     ap.add_argument("--scenario", default="scenarios/scaled_box.toml")
     ap.add_argument("--sim-time", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--from-run", default=None,
+                    help="replay this run file's frames instead of running the scenario")
     a = ap.parse_args()
-    rows = measure(a.scenario, a.sim_time, a.repeats)
+    if a.from_run is not None:
+        from dem.io.reader import RunFileError, open_run
+
+        try:
+            open_run(a.from_run).close()
+        except RunFileError as exc:
+            print(exc.line(), file=sys.stderr)
+            sys.exit(2)
+    rows = measure(a.scenario, a.sim_time, a.repeats, a.from_run)
     base = rows[0]
-    print(f"{a.scenario}, {a.sim_time:g} s simulated, {a.repeats} repeats each")
+    print(f"{a.from_run}: its frames replayed" if a.from_run else
+          f"{a.scenario}, {a.sim_time:g} s simulated", f"{a.repeats} repeats each", sep=", ")
     print("| filters | file size | vs none | time writing (min-max) |\n|---|---|---|---|")
     for r in rows:
         print(f"| {r['filters']} | {r['bytes'] / 1e6:.2f} MB | "
