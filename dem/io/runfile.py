@@ -82,9 +82,9 @@ from dem.io.digests import MUTABLE_ATTRS, attrs_digest, meta_digest  # noqa: F40
 from dem.io.journal import JournaledFile
 
 SCHEMA_VERSION = 3  # 3: every attribute checksummed, the promised datasets named
-# every dataset: checksums. No compression: a compressed chunk that changes size moves, and
-# HDF5 reuses its old space before the next flush, where a killed run's file still points
-# (the README gives the sizes and write times measured)
+# every dataset: checksums. No compression (its sizes and write times: docs/cli.md); the
+# reason it was off (a moved chunk's old space reused before a flush that a kill never
+# reaches) is gone with the journal, which puts a flush on disk whole or not at all
 FILTERS = {"fletcher32": True}
 ROW_DATASETS = ("seg_id", "position_m", "angle_rad", "velocity_m_per_s")  # per segment row
 OPTIONAL_ROW_DATASETS = ("thickness_m",)  # per segment row, where the run has them
