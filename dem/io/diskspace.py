@@ -5,7 +5,10 @@ moves past its real end and the whole file becomes unreadable, every flushed fra
 So writers ask :func:`ensure_free` for the bytes a write can take (an upper bound) plus
 :data:`RESERVE_BYTES` kept for closing the file, and stop cleanly on
 :class:`DiskFullError` while the file on disk is still whole. It is an ``OSError`` with
-``errno.ENOSPC``, like the real one, so one handler serves both.
+``errno.ENOSPC``, like the real one, so one handler serves both. (The run writer's HDF5
+writes go through a journal, :mod:`dem.io.journal`, so there a write that fails for lack of
+space fails the commit and leaves the file at the last one, whole; the check still stops a
+run cleanly, with its message, before that.)
 """
 
 from __future__ import annotations
