@@ -68,7 +68,7 @@ def sweep_header(d: Path, info: dict, runs: list[dict]) -> list[tuple[str, str]]
     if info.get("sweep_file"):
         rows.append(("sweep file", str(info["sweep_file"])))
     if info.get("base"):
-        rows.append(("base scenario", str(info["base"])))
+        rows.append(("base scenario", f"{info['base']} (from the sweep file's folder)"))
     for k, v in params.items():
         rows.append((f"varied: {k}", ", ".join(str(x) for x in v)))
     rows.append(("seeds, runs", f"{', '.join(str(s) for s in info.get('seeds') or [])}; "

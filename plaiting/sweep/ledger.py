@@ -35,6 +35,7 @@ started from a packed state) all match the plan's (:func:`identity_of`).
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,7 +91,11 @@ def plan_info(plan, ledger: str, *, in_ledger: bool) -> dict:
     """What ``sweep.json`` says of a plan: the same in the sweep folder and in the ledger,
     where ``ledger_version`` marks the folder as a ledger. ``ledger``: the ledger's path
     relative to the folder the file is in (so both can be moved together)."""
-    info = {"sweep_file": str(plan.path), "sweep_name": plan.path.stem, "base": str(plan.base),
+    # the base as the sweep file names it (relative to the sweep file's folder), so the
+    # committed ledger holds no path of the machine that ran it
+    base = os.path.relpath(os.path.abspath(plan.base), os.path.dirname(os.path.abspath(
+        plan.path)))
+    info = {"sweep_file": str(plan.path), "sweep_name": plan.path.stem, "base": base,
             "sweep_toml": plan.text, "parameters": plan.param_keys,
             "seeds": plan.sweep.seed_list, "mode": plan.sweep.mode,
             "analyses": plan.sweep.analyses, "set": plan.sweep.set,
