@@ -39,7 +39,7 @@ import h5py
 import numpy as np
 
 from dem.io.digests import attrs_digest, meta_digest
-from dem.io.journal import JournaledFile, JournalError, has_journal
+from dem.io.journal import JournaledFile, JournalError, has_journal, open_overlay
 from dem.io.runfile import FRAME_STATS, OPTIONAL_ROW_DATASETS, ROW_DATASETS, SCHEMA_VERSION
 
 READABLE_SCHEMAS = (1, 2, 3)
@@ -88,13 +88,12 @@ def open_run(path: str, mode: str = "r", *, verify: bool = True) -> h5py.File:
         raise RunFileError(path, "no such file", "check the path")
     if os.path.isdir(path):
         raise RunFileError(path, "it is a directory", "give the run file (RUN.h5) inside it")
-    src = path
     try:
-        if has_journal(path):  # a commit a kill cut short
-            if mode == "r":  # read it through its journal
-                src = JournaledFile(path, "r")
-            else:  # a writer redoes it first
-                JournaledFile(path, "r+").close()
+        # a commit a kill cut short (a journal beside the file): a writer redoes it first,
+        # a reader reads through it
+        if mode != "r" and has_journal(path):
+            JournaledFile(path, "r+").close()
+        src = open_overlay(path) if mode == "r" else path
         if isinstance(src, JournaledFile):
             size, head = src.size, src.read(8)
             src.seek(0)

@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from plaiting.analysis.tilt_companions import Z975
 from plaiting.analysis.tilt_stats import t975
 
 
@@ -86,4 +87,4 @@ def seeds_for(se_per_seed: float | None, half_width: float, have: int = 1) -> in
     at least ``have``); None when unknown."""
     if se_per_seed is None or not se_per_seed > 0 or not half_width > 0:
         return None
-    return max(int(have), math.ceil((1.959963984540054 * se_per_seed / half_width) ** 2))
+    return max(int(have), math.ceil((Z975 * se_per_seed / half_width) ** 2))

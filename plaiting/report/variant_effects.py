@@ -15,8 +15,7 @@ its parent's trajectory: start the window after the bend's residence):
   ``frac_beyond``: the share of frames beyond 5 degrees, each with its block SE;
 - ``v_over_u``: mean nip speed over the feed speed U (from the stored scenario);
 - ``bend_inner_share``: the bend's inner wall's share of the two bend walls' normal load
-  (runs that record the walls' load).
-
+  (runs that record the walls' load);
 - ``bed_tau``: the outlet bed's plug order (Kendall tau of laid time against depth, per frame;
   1 = laid in order) from the layer-order analysis, where the entry has it.
 
@@ -79,19 +78,24 @@ def _block(out: dict, stat: str, t: np.ndarray, v: np.ndarray) -> None:
     out[stat + "_dof"] = len(means) - 1 if b.get("se") is not None else None
 
 
+def _windowed(t, v, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """A stored series (lists, None where missing) cut to its common length and to the
+    frames at ``lo <= t <= hi``: (t, v) arrays."""
+    t, v = float_array(t or []), float_array(v or [])
+    n = min(len(t), len(v))
+    w = (t[:n] >= lo) & (t[:n] <= hi)
+    return t[:n][w], v[:n][w]
+
+
 def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | None) -> dict:
     """The per-run figures of the module docstring for one ledger entry."""
     from plaiting.sweep.entry import entry_metrics
 
-    bt = entry_metrics(entry).get("bed_tilt") or {}
-    t = float_array(bt.get("deg_series_t") or [])
-    deg = float_array(bt.get(ESTIMATORS[estimator]) or [])
-    n = min(len(t), len(deg))
-    t, deg = t[:n], deg[:n]
+    metrics = entry_metrics(entry)
+    bt = metrics.get("bed_tilt") or {}
     lo = -math.inf if from_s is None else from_s - 1e-9
     hi = math.inf if to_s is None else to_s + 1e-9
-    w = (t >= lo) & (t <= hi)
-    t, deg = t[w], deg[w]
+    t, deg = _windowed(bt.get("deg_series_t"), bt.get(ESTIMATORS[estimator]), lo, hi)
     meas = np.isfinite(deg)
     out = {"seed": entry.get("seed"), "name": entry.get("name"), "n_frames": int(meas.sum()),
            "from_s": float(t[0]) if len(t) else None, "to_s": float(t[-1]) if len(t) else None}
@@ -99,12 +103,9 @@ def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | N
     _block(out, "abs_mean_deg", t, np.abs(deg))
     beyond = np.where(meas, (np.abs(deg) > THRESHOLD_DEG).astype(np.float64), np.nan)
     _block(out, "frac_beyond", t, beyond)
-    lo_order = (entry_metrics(entry).get("layer_order") or {}).get("bed_order") or {}
-    tt = float_array(lo_order.get("series_t") or [])
-    tau = float_array(lo_order.get("bed_tau_series") or [])
-    k = min(len(tt), len(tau))
-    ww = (tt[:k] >= lo) & (tt[:k] <= hi)
-    _block(out, "bed_tau", tt[:k][ww], tau[:k][ww])
+    order = (metrics.get("layer_order") or {}).get("bed_order") or {}
+    _block(out, "bed_tau", *_windowed(order.get("series_t"), order.get("bed_tau_series"),
+                                      lo, hi))
     out["v_over_u"] = _v_over_u(entry, lo, hi)
     out["bend_inner_share"] = _inner_share(entry, lo, hi)
     return out
