@@ -468,3 +468,57 @@ def test_an_entry_written_before_a_key_was_added_is_still_valid(tmp_path):
              "fingerprint": current_fingerprint()}
         write_json_atomic(entry_path(led, spec.name), e)
         assert classify(plan, led, None, current_fingerprint())[0].state == state
+
+
+def _planned(d: Path):
+    from plaiting.sweep.runner import _with_digests
+
+    return _with_digests(_plan(d))
+
+
+def test_a_task_asks_the_ledger_again_when_it_starts(sweep):
+    """A task planned as 'run' whose run was entered since (a worker Dask restarted, another
+    sweep on the folder) reads the entry back instead of running it again; with the entry
+    gone but its complete run file there, it enters the file without running."""
+    from plaiting.sweep.runner import run_one
+
+    d, out, led, _ = sweep
+    plan = _planned(d)
+    spec = plan.runs[0]
+    h5, entry = out / f"{spec.name}.h5", led / f"{spec.name}.json"
+    before = (h5.stat().st_mtime_ns, entry.read_bytes())
+    row = run_one(str(plan.base), spec, str(out), ["bed_tilt", "inner_gap"], "run", str(led))
+    assert row["status"] == "complete" and row["source"] == "ledger" and row["skipped"]
+    assert (h5.stat().st_mtime_ns, entry.read_bytes()) == before  # nothing ran, nothing written
+    entry.unlink()
+    row = run_one(str(plan.base), spec, str(out), ["bed_tilt", "inner_gap"], "run", str(led))
+    assert row["status"] == "complete" and row["source"] == "run file"
+    assert h5.stat().st_mtime_ns == before[0] and read_entry(entry)[0] is not None
+
+
+def test_a_task_never_deletes_a_run_another_process_is_writing(sweep):
+    """A task whose run is being written by another process (it holds the writer lock) fails
+    its row, naming that process, and leaves the other's files alone."""
+    from plaiting.sweep.runner import run_one
+
+    d, out, led, _ = sweep
+    plan = _planned(d)
+    spec = plan.runs[0]
+    h5 = out / f"{spec.name}.h5"
+    (led / f"{spec.name}.json").unlink()
+    h5.unlink()
+    part = Path(str(h5) + ".partial")
+    part.write_bytes(b"another writer's frames")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from dem.io.lock import acquire; "
+         f"acquire({str(h5)!r}); print('held', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        row = run_one(str(plan.base), spec, str(out), ["bed_tilt"], "run", str(led))
+    finally:
+        holder.kill()
+        holder.wait()
+    assert row["status"] == "failed" and f"process {holder.pid}" in row["error"]
+    assert part.read_bytes() == b"another writer's frames" and not h5.exists()
+    assert read_entry(led / f"{spec.name}.json")[0] is None

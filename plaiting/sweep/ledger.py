@@ -165,43 +165,44 @@ class Verdict:
 
 def classify(plan, ledger: Path, out_dir: Path | None, fingerprint: str) -> list[Verdict]:
     """One :class:`Verdict` per run of ``plan`` (see the module docstring); reads only."""
-    out = []
-    for spec in plan.runs:
-        want = identity_of(spec.scenario_sha256, spec.seed, spec.start_state_sha256)
-        e, why_e = read_entry(entry_path(ledger, spec.name))
-        ident = run_identity(Path(out_dir) / f"{spec.name}.h5") if out_dir else None
-        file_done = ident is not None and ident["status"] == "complete"
-        file_id = identity_of(ident["scenario_sha256"], ident["seed"],
-                              ident["start_state_sha256"]) if file_done else None
-        entry_id = identity_of(e["scenario_sha256"], e["seed"],
-                               e.get("start_state_sha256", "")) if e is not None else None
-        if e is not None and entry_id != want:
-            # the entry's text, or its run file's when it holds the same scenario text
-            text = e.get("scenario_toml") or (
-                ident["scenario_toml"] if file_done and file_id[0] == entry_id[0] else "")
-            if not _same_modulo_defaults(entry_id, want, text, spec.scenario_toml):
-                out.append(Verdict(spec.name, "differs",
-                                   f"its ledger entry ran {_what_differs(entry_id, want)}"))
-                continue
-        if file_done and file_id != want and not _same_modulo_defaults(
-                file_id, want, ident["scenario_toml"], spec.scenario_toml):
-            out.append(Verdict(spec.name, "differs",
-                               f"its run file ran {_what_differs(file_id, want)}"))
-        elif e is not None and e.get("fingerprint") == fingerprint:
-            out.append(Verdict(spec.name, "valid", "entry matches" + (
-                " (run file gone)" if ident is None else "")))
-        elif e is not None:
-            note = e.get("fingerprint_note") or (
-                f"made by code with fingerprint {e.get('fingerprint')}, this code has "
-                f"{fingerprint}")
-            out.append(Verdict(spec.name, "stale", note))
-        elif file_done:
-            out.append(Verdict(spec.name, "recorded", "complete run file, no entry yet"
-                               + (f" ({why_e})" if why_e != "no entry" else "")))
-        else:
-            state = ident["status"] if ident else "no run file"
-            out.append(Verdict(spec.name, "missing", f"{why_e}; {state}"))
-    return out
+    return [classify_one(spec, ledger, out_dir, fingerprint) for spec in plan.runs]
+
+
+def classify_one(spec, ledger: Path, out_dir: Path | None, fingerprint: str) -> Verdict:
+    """The :class:`Verdict` of one planned run (a :class:`~plaiting.sweep.plan.RunSpec` with
+    its digests) against ``ledger`` and the run file in ``out_dir``; reads only. A sweep's
+    task asks again when it starts, since a run may have finished since the plan was made."""
+    want = identity_of(spec.scenario_sha256, spec.seed, spec.start_state_sha256)
+    e, why_e = read_entry(entry_path(ledger, spec.name))
+    ident = run_identity(Path(out_dir) / f"{spec.name}.h5") if out_dir else None
+    file_done = ident is not None and ident["status"] == "complete"
+    file_id = identity_of(ident["scenario_sha256"], ident["seed"],
+                          ident["start_state_sha256"]) if file_done else None
+    entry_id = identity_of(e["scenario_sha256"], e["seed"],
+                           e.get("start_state_sha256", "")) if e is not None else None
+    if e is not None and entry_id != want:
+        # the entry's text, or its run file's when it holds the same scenario text
+        text = e.get("scenario_toml") or (
+            ident["scenario_toml"] if file_done and file_id[0] == entry_id[0] else "")
+        if not _same_modulo_defaults(entry_id, want, text, spec.scenario_toml):
+            return Verdict(spec.name, "differs",
+                           f"its ledger entry ran {_what_differs(entry_id, want)}")
+    if file_done and file_id != want and not _same_modulo_defaults(
+            file_id, want, ident["scenario_toml"], spec.scenario_toml):
+        return Verdict(spec.name, "differs", f"its run file ran {_what_differs(file_id, want)}")
+    if e is not None and e.get("fingerprint") == fingerprint:
+        return Verdict(spec.name, "valid", "entry matches" + (
+            " (run file gone)" if ident is None else ""))
+    if e is not None:
+        note = e.get("fingerprint_note") or (
+            f"made by code with fingerprint {e.get('fingerprint')}, this code has "
+            f"{fingerprint}")
+        return Verdict(spec.name, "stale", note)
+    if file_done:
+        return Verdict(spec.name, "recorded", "complete run file, no entry yet"
+                       + (f" ({why_e})" if why_e != "no entry" else ""))
+    state = ident["status"] if ident else "no run file"
+    return Verdict(spec.name, "missing", f"{why_e}; {state}")
 
 
 def identity_of(scenario_sha256: str, seed, start_state_sha256: str = "") -> tuple:
@@ -237,5 +238,5 @@ def check_lines(verdicts: list[Verdict], ledger: Path) -> list[str]:
 
 
 __all__ = ["identity_of", "write_json_atomic", "write_entry", "read_entry", "read_ledger",
-           "entry_path", "classify", "check_lines", "plan_info", "find_ledger", "is_ledger",
-           "Verdict", "STATES", "PLAN_FILE"]
+           "entry_path", "classify", "classify_one", "check_lines", "plan_info", "find_ledger",
+           "is_ledger", "Verdict", "STATES", "PLAN_FILE"]

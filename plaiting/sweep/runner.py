@@ -26,7 +26,11 @@ run whose entry or complete file holds another scenario or seed is refused befor
 written (``redo_changed`` runs it again); a stale entry (another fingerprint) is run again
 (``keep_stale`` keeps it); a run stopped part-way (killed or interrupted) whose checkpoint
 holds its planned scenario and seed goes on from that checkpoint (:func:`resumable`);
-anything else (missing, failed, a stop without a usable checkpoint) is run. A
+anything else (missing, failed, a stop without a usable checkpoint) is run. Each task asks
+again when it starts, holding the run's writer lock (:mod:`dem.io.lock`) to its end: a
+run entered since the plan was made (by a worker Dask took for lost and restarted, or by
+a second sweep on the folder) is read back, not run again, and a run another process is
+writing fails its row, naming that process, with its files left alone. A
 failing run is a row with ``status = 'failed'`` and its error, no entry; it never stops the
 sweep. Runs start seed by seed (every setting of the first seed, then of the next), so a
 sweep stopped part-way holds whole seeds: paired comparisons of every setting. The summary
@@ -143,6 +147,42 @@ def _rm(path: Path) -> None:
             p.unlink()
 
 
+def _mode_now(spec: RunSpec, mode: str, out_dir: str, ledger: str | None) -> str:
+    """The task's mode asked again when it starts: the plan was made before the workers
+    began, so the run may have been entered since (by a worker Dask took for lost and
+    restarted, or by another sweep on the same folder): ``'ledger'`` when its entry is now
+    valid, ``'file'`` when a complete run file of the planned run now exists, else
+    ``mode``."""
+    if not ledger:
+        return mode
+    from plaiting.sweep.fingerprint import current_fingerprint
+    from plaiting.sweep.ledger import classify_one
+
+    state = classify_one(spec, Path(ledger), Path(out_dir), current_fingerprint()).state
+    if state in ("valid", "recorded"):
+        log.info(f"{spec.name}: finished since the sweep was planned ({state}): not run again")
+        return "ledger" if state == "valid" else "file"
+    return mode
+
+
+def _run_or_resume(base: str, spec: RunSpec, path: Path) -> bool:
+    """Run ``spec`` into ``path``, going on from its checkpoint where :func:`resumable`
+    says it can (returns True then), else from the start (replacing any file of its name)."""
+    if resumable(path, spec):  # a stopped sweep loses no finished checkpoint
+        from plaiting.sim.run_loop import resume
+
+        log.info(f"{spec.name}: resuming from its checkpoint")
+        resume(str(path))
+        return True
+    from plaiting.scenario import load
+    from plaiting.sim.model import compile_model
+    from plaiting.sim.run_loop import execute
+
+    _rm(path)
+    execute(compile_model(load(base, list(spec.overrides))), str(path))
+    return False
+
+
 def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: str = "run",
             ledger: str | None = None) -> dict:
     """Do one run's task and return its summary row; on a worker.
@@ -162,6 +202,15 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
     path = Path(out_dir) / f"{spec.name}.h5"
     row = base_row(spec, path)
     try:
+        if mode == "run":
+            from dem.io.lock import writer_lock
+
+            # held from the re-check to the run's end: a worker that Dask restarted, or a
+            # second sweep on this folder, neither deletes a live run nor redoes a done one
+            with writer_lock(str(path)):
+                mode = _mode_now(spec, mode, out_dir, ledger)
+                if mode == "run" and _run_or_resume(base, spec, path):
+                    row["resumed"] = True
         if mode == "ledger":
             entry, why = read_entry(entry_path(Path(ledger), spec.name))
             if entry is None:
@@ -169,21 +218,6 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             row.update(entry_row(entry), skipped=True, source="ledger")
             row["task_s"] = time.perf_counter() - t0
             return row
-        if mode == "run":
-            from plaiting.scenario import load
-            from plaiting.sim.model import compile_model
-            from plaiting.sim.run_loop import execute
-
-            if resumable(path, spec):  # a stopped sweep loses no finished checkpoint
-                from plaiting.sim.run_loop import resume
-
-                log.info(f"{spec.name}: resuming from its checkpoint")
-                resume(str(path))
-                row["resumed"] = True
-            else:
-                _rm(path)
-                model = compile_model(load(base, list(spec.overrides)))
-                execute(model, str(path))
         row["status"] = file_status(path)
         row["wall_s"] = _file_attrs(path)["wall_s"]
         if row["status"] != "complete":
