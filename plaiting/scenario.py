@@ -201,7 +201,8 @@ class LevelControlDef(_Section):
 class TiltFeedbackDef(_Section):
     """Variant: tilt feedback on pull-off. A sensor samples the bed tilt (as an ultrasonic
     sensor would: its own period, Gaussian noise) and the nip speed is trimmed to
-    V = V0 clip(1 + kp e + ki integral(e), min_ratio, max_ratio), e = tilt - setpoint."""
+    V = V0 clip(1 + kp e + ki integral(e), min_ratio, max_ratio), e = tilt - setpoint (the
+    mean reading over ``average_s`` where that is set)."""
 
     enabled: bool = Field(True, description="false: the section is ignored")
     sample_period_s: float = Field(1.0, gt=0, le=60.0, description="sensor sampling period")
@@ -214,6 +215,10 @@ class TiltFeedbackDef(_Section):
                                 "degree-second")
     min_ratio: float = Field(0.8, gt=0, le=1.0, description="lowest V / V0")
     max_ratio: float = Field(1.2, ge=1.0, le=3.0, description="highest V / V0")
+    average_s: float = Field(0.0, ge=0, le=600.0, description="the law acts on the mean of "
+                             "the readings over this last stretch of time (s), so that it "
+                             "answers the bed's mean tilt rather than its frame-to-frame "
+                             "rocking; 0: on each reading itself")
 
 
 class SolverSettings(_Section):

@@ -113,3 +113,59 @@ def test_variant_ranges_are_validated(small_scenario, key):
 
     with pytest.raises(InputError):
         load(small_scenario, [key])
+
+
+def _drive(c: TiltController, tilts) -> np.ndarray:
+    """One reading per sample period, at t = k * period; the ratios the law returned."""
+    return np.array([c.sample(k * c.sample_period_s, float(x)) / c.base_speed_m_per_s
+                     for k, x in enumerate(tilts)])
+
+
+def test_averaged_controller_acts_on_the_mean_of_its_window():
+    """With ``average_s`` the law's error is the mean of the last ``average_s`` of readings
+    (computed here independently with a convolution); the bed's rocking (white, sd 8°) about
+    a mean of 2° then saturates the trim rarely, where the law on single readings sits at a
+    limit about one sample in four (kp 0.02 saturates beyond ±10° of error: P(N(2, 8) > 10)
+    + P(N(2, 8) < -10) = 0.159 + 0.067 = 0.226; 3 sd of 4000 samples is 0.02)."""
+    rng = np.random.default_rng(5)
+    tilts = 2.0 + 8.0 * rng.standard_normal(4000)
+    kp, window = 0.02, 10  # readings per window: average_s = 10 s at 1 s
+    c = TiltController(PILaw(kp, 0.0, 0.8, 1.2), 0.5, 1.0, 0.0, 0.0, np.random.default_rng(0),
+                       average_s=10.0)
+    got = _drive(c, tilts)
+    mean = np.convolve(tilts, np.ones(window) / window)[:tilts.size]
+    mean[:window] = np.cumsum(tilts[:window]) / np.arange(1, window + 1)  # the first readings
+    np.testing.assert_allclose(got, np.clip(1 + kp * mean, 0.8, 1.2), rtol=0, atol=1e-12)
+    single = _drive(TiltController(PILaw(kp, 0.0, 0.8, 1.2), 0.5, 1.0, 0.0, 0.0,
+                                   np.random.default_rng(0)), tilts)
+    at_limit = lambda r: np.mean((r <= 0.8) | (r >= 1.2))  # noqa: E731
+    assert 0.206 < at_limit(single) < 0.246
+    assert at_limit(got) < 0.001  # the mean's sd is 8 / sqrt(10) = 2.5°: 10° is 3 sd away
+    # and both answer the mean tilt the same: a mean ratio of 1 + kp * 2 (within its noise)
+    assert abs(got.mean() - (1 + kp * 2.0)) < 3 * kp * 2.53 / np.sqrt(tilts.size / window)
+
+
+def test_averaged_controller_skips_no_bed_readings_and_resumes_from_its_log():
+    """No-bed (NaN) readings are left out of the window; a controller pickled part-way (as a
+    checkpoint holds it) goes on exactly as the unbroken one; one pickled before the window
+    existed (no ``average_s`` of its own) acts on single readings."""
+    import pickle
+
+    tilts = np.array([4.0, np.nan, 2.0, 6.0, np.nan, np.nan, 1.0, 3.0, 5.0, 7.0])
+    c = TiltController(PILaw(0.02, 0.001, 0.8, 1.2), 0.5, 1.0, 0.0, 0.0,
+                       np.random.default_rng(0), average_s=3.0)
+    whole = _drive(c, tilts)
+    # the window (t - 3, t] by hand, NaNs left out: the errors the law must have seen
+    law = PILaw(0.02, 0.001, 0.8, 1.2)
+    by_hand = [law.step(e, 1.0) for e in (4, 4, 3, 4, 4, 6, 1, 2, 3, 5)]
+    np.testing.assert_allclose(whole, by_hand, rtol=0, atol=1e-12)
+    first = TiltController(PILaw(0.02, 0.001, 0.8, 1.2), 0.5, 1.0, 0.0, 0.0,
+                           np.random.default_rng(0), average_s=3.0)
+    head = _drive(first, tilts[:6])
+    rest = pickle.loads(pickle.dumps(first))
+    tail = [rest.sample(k * 1.0, float(x)) / 0.5 for k, x in enumerate(tilts[6:], start=6)]
+    np.testing.assert_array_equal(np.concatenate([head, tail]), whole)
+    old = TiltController(PILaw(0.02, 0.0, 0.8, 1.2), 0.5, 1.0, 0.0, 0.0,
+                         np.random.default_rng(0))
+    del old.__dict__["average_s"]  # as unpickled from a checkpoint made before the key
+    assert old.average_s == 0.0 and math.isclose(old.sample(0.0, 5.0) / 0.5, 1.1)

@@ -69,7 +69,8 @@ class LevelModel:
 @dataclass(frozen=True)
 class TiltFeedbackModel:
     """Tilt feedback (:mod:`plaiting.sim.tilt_feedback`): PI gains per degree of tilt error, the
-    speed ratio's limits, the sensor period (s), noise (deg) and setpoint (deg)."""
+    speed ratio's limits, the sensor period (s), noise (deg) and setpoint (deg), and the
+    stretch of readings (s) the law acts on the mean of (0: each reading)."""
 
     kp_per_deg: float
     ki_per_deg_s: float
@@ -78,6 +79,7 @@ class TiltFeedbackModel:
     sample_period_s: float
     noise_deg: float
     setpoint_deg: float
+    average_s: float = 0.0
 
 
 def _fields_of(cls, section) -> dict:
