@@ -85,7 +85,9 @@ def test_one_seed_uses_the_runs_time_noise_and_says_so(tmp_path):
     assert r0["mean_deg_dof"] + r1["mean_deg_dof"] == 22
     h = t975(22) * np.hypot(r0["mean_deg_se"], r1["mean_deg_se"])
     assert d["ci_high"] - d["ci_low"] == pytest.approx(2 * h)
-    assert d["verdict"] == "unresolved"  # two draws of the same noise
+    # two draws of the same noise: no effect found; one of 1 degree excluded or not
+    assert d["verdict"] == ("no effect of that size" if -1 < d["ci_low"] and d["ci_high"] < 1
+                            else "unresolved")
 
 
 def test_the_window_drops_a_forks_first_frames(tmp_path):
@@ -143,3 +145,31 @@ def test_the_sweep_page_of_a_list_ledger_carries_the_paired_answer(tmp_path):
     assert d["verdict"] == "reduces" and d["n"] == 3
     assert any("paired by seed" in line and "reduces" in line for line in rep["summary"])
     assert "Each setting against the baseline" in (tmp_path / "rep" / "index.html").read_text()
+
+
+def test_runs_sharing_a_trajectory_take_their_noise_from_the_spread_among_runs(tmp_path):
+    """Every run carries one shared trajectory (sd 6, as forks of one state do) plus its own
+    small noise; the settings 0.2 and 0.4 shift the tilt by 0 and -1 degree. Among runs
+    (setting + seed, 9 - 3 - 2 = 4 dof) the shared part cancels: -1 is resolved and 0 is
+    bounded within 1 degree, where each run's time noise (which counts the shared part)
+    leaves both unresolved. The decomposition finds the shared trajectory."""
+    shared = np.random.default_rng(99).normal(0.0, 6.0, len(T))
+    s = {}
+    for seed in (1, 2, 3):
+        for dwell, eff in ((0.0, 0.0), (0.2, 0.0), (0.4, -1.0)):
+            s[(dwell, seed)] = shared + eff + 0.3 * _wiggle(100 * seed + int(10 * dwell))
+    res = variant_effects(_ledger(tmp_path / "led", s, T))
+    zero, minus = (res["settings"][i]["against_baseline"]["mean_deg"] for i in (1, 2))
+    for d in (zero, minus):
+        assert d["basis"] == "among runs" and d["among_runs"]["dof"] == 4
+        p = d["pooled"]
+        assert p["ci_high"] - p["ci_low"] > 5 * (d["ci_high"] - d["ci_low"])
+        assert p["ci_low"] < 0 < p["ci_high"]  # unresolved on the runs' time noise
+    assert minus["verdict"] == "reduces" and minus["mean"] == pytest.approx(-1.0, abs=0.2)
+    assert zero["verdict"] == "no effect of that size"
+    sh = res["shared_trajectory"]
+    assert sh["n_runs"] == 9 and sh["decompose"]["p_time"] < 1e-6
+    assert sh["decompose"]["shared_fraction"] > 0.9
+    e = sh["ensemble"]
+    assert e["as_if_independent"]["ci_high"] - e["as_if_independent"]["ci_low"] < \
+        0.5 * (e["ci_high"] - e["ci_low"])

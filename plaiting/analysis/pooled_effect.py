@@ -23,11 +23,15 @@ noise), 0.92-0.94; at tau = 1 (larger than the time noise), 0.71 / 0.86 / 0.91 /
 2 / 3 / 8 seeds. One seed cannot see a seed-to-seed spread, and two see it poorly: there the
 t over seeds is the check.
 
-It rests on the block SEs being the runs' time noise (the tilt's SE ladder over block
-lengths checks that, docs/tilt_estimator.md) and on the seeds being independent (each seed
-forks the same state with its own feed jitter; a window that starts after the fork's
-decorrelation time). The model-free check beside it is the t interval of the d_i over seeds
-(:func:`plaiting.analysis.tilt_stats.mean_ci`), which needs many seeds to be narrow.
+It rests on the block SEs being the noise of the difference (the tilt's SE ladder over block
+lengths checks their length, docs/tilt_estimator.md) and on the seeds being independent.
+Forks of one state are not quite that: over the minute after the fork they share a slow
+trajectory (:mod:`plaiting.analysis.shared_trajectory`), which each run's block SE counts but
+a difference over the same window cancels. So on forks this interval is conservative, and the
+spread among runs about setting + seed (``shared_trajectory.among_runs``) is the sharper
+noise once there are enough runs. The model-free check beside it is the t interval of the
+d_i over seeds (:func:`plaiting.analysis.tilt_stats.mean_ci`), which needs many seeds to be
+narrow.
 """
 
 from __future__ import annotations

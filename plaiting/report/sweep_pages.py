@@ -13,6 +13,7 @@ silently dropped.
 
 from __future__ import annotations
 
+import html
 import math
 from pathlib import Path
 
@@ -229,6 +230,7 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
         headline,
         paired_table,
         setting_table,
+        shared_lines,
         variant_effects,
     )
 
@@ -245,10 +247,12 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
                            f"seeds, noise: {m['noise']}): mean |tilt| {m['mean']:+.2f} deg "
                            f"({m['ci_low']:+.2f} to {m['ci_high']:+.2f}): {m['verdict']}.")
     sections.append(("Each setting against the baseline, paired by seed",
-                     f"<p>{headline(res)} The settings fork the same state at each seed, so "
-                     "the difference at a seed drops what the two runs share; with one seed "
-                     "the interval is the two runs' time noise only.</p>"
-                     + table_html(*setting_table(res)) + table_html(*paired_table(res))))
+                     f"<p>{headline(res)} The settings fork the same state, so a difference "
+                     "over the same window drops what the runs share; the noise column says "
+                     "whether an interval comes from the spread among runs or from the runs' "
+                     "time noise (with one seed, the two runs' time noise only).</p>"
+                     + table_html(*setting_table(res)) + table_html(*paired_table(res))
+                     + "".join(f"<p>{html.escape(line)}</p>" for line in shared_lines(res))))
     return res
 
 

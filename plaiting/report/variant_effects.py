@@ -19,18 +19,31 @@ its parent's trajectory: start the window after the bend's residence):
 - ``bed_tau``: the outlet bed's plug order (Kendall tau of laid time against depth, per frame;
   1 = laid in order) from the layer-order analysis, where the entry has it.
 
-Per setting: the mean over seeds with its t interval. Per non-baseline setting and statistic:
-the paired differences over the seeds both have, each seed's with its time noise (the two
-runs' block SEs combined). The reported effect pools them
+Per setting: the mean over seeds with its t interval. Per non-baseline setting and statistic,
+the effect against the baseline, its noise taken one of two ways (``basis``):
+
+- ``among runs`` (reported where it has ``AMONG_MIN_DOF`` or more degrees of freedom): the
+  spread of the run means about an additive model of setting and seed
+  (:func:`plaiting.analysis.shared_trajectory.among_runs`). Forks of one state share a
+  trajectory over the window (:func:`shared_trajectory` measures how much); a difference
+  over the same window cancels it, so this is the difference's own noise.
+- ``time noise`` (otherwise): the paired differences over the seeds both have, each seed's
+  with its time noise (the two runs' block SEs combined). A run's block SE counts the shared
+  trajectory's fluctuation too, so this noise is an upper bound where the runs share one.
+  It is always kept under ``pooled``. It pools them
 (:func:`plaiting.analysis.pooled_effect.pooled_effect`: inverse-variance weights, a
 DerSimonian-Laird seed-to-seed term where the seeds disagree beyond their noise, Cochran's
 test of that); ``noise`` says which: ``time, N seeds`` (the seeds agree within their time
 noise) or ``seeds`` (they do not: the spread over seeds widens it). Beside it, with two or
 more seeds, ``t_over_seeds``: the t interval of the paired differences, which assumes
 nothing about the time noise and needs many seeds to be narrow. Verdict on mean |tilt| and
-on the share beyond 5 degrees, from the pooled interval: ``reduces`` / ``raises`` when it
-excludes zero, else ``unresolved`` with the seeds a 1 degree (5 %) half-width would need at
-the per-seed noise seen.
+on the share beyond 5 degrees, from the reported interval: ``reduces`` / ``raises`` when it
+excludes zero, ``no effect of that size`` when it lies within +-1 degree (+-5 points), else
+``unresolved`` with the seeds a 1 degree (5 %) half-width would need at the noise seen.
+
+Over all runs: whether they share a trajectory (F of 5 s blocks against the residual of
+runs x blocks) and their mean tilt with that trajectory's time noise in its error, beside
+the interval that assumes the runs share nothing (``shared_trajectory``).
 
 Progress: the runs the plan names, the runs with a valid entry, and the wall time the rest
 would take at the median wall time of the entries so far (on the machines that made them).
@@ -51,7 +64,8 @@ from pathlib import Path
 import numpy as np
 
 from plaiting.analysis.pooled_effect import pooled_effect, seeds_for
-from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
+from plaiting.analysis.shared_trajectory import among_runs
+from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci, t975
 from plaiting.jsonsafe import json_safe
 from plaiting.report.tilt_answer import _f, bend_wall_series
 
@@ -62,6 +76,8 @@ ESTIMATORS = {"grid": "deg_series", "mass": "mass_deg_series",
 STATS = ("mean_deg", "abs_mean_deg", "frac_beyond", "bed_tau")
 #: the half-width (95 %) a verdict is sized for, per statistic
 RESOLVE = {"mean_deg": 1.0, "abs_mean_deg": 1.0, "frac_beyond": 0.05, "bed_tau": 0.05}
+#: the among-runs noise is the reported one from this many degrees of freedom on
+AMONG_MIN_DOF = 4
 
 
 class VariantError(ValueError):
@@ -98,7 +114,8 @@ def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | N
     t, deg = _windowed(bt.get("deg_series_t"), bt.get(ESTIMATORS[estimator]), lo, hi)
     meas = np.isfinite(deg)
     out = {"seed": entry.get("seed"), "name": entry.get("name"), "n_frames": int(meas.sum()),
-           "from_s": float(t[0]) if len(t) else None, "to_s": float(t[-1]) if len(t) else None}
+           "from_s": float(t[0]) if len(t) else None, "to_s": float(t[-1]) if len(t) else None,
+           "tilt_series": {"t_s": t.tolist(), "deg": deg.tolist()}}
     _block(out, "mean_deg", t, deg)
     _block(out, "abs_mean_deg", t, np.abs(deg))
     beyond = np.where(meas, (np.abs(deg) > THRESHOLD_DEG).astype(np.float64), np.nan)
@@ -144,14 +161,26 @@ def _label(params: dict, base: dict) -> str:
     return "baseline" if not diff else ", ".join(diff)
 
 
-def paired(var: dict[int, dict], base: dict[int, dict], stat: str) -> dict:
-    """Setting - baseline of ``stat`` over the seeds both have (module docstring)."""
+def paired(var: dict[int, dict], base: dict[int, dict], stat: str,
+           among: dict | None = None) -> dict:
+    """Setting - baseline of ``stat`` over the seeds both have (module docstring).
+
+    ``among``: this setting's effect from the spread among runs
+    (:func:`plaiting.analysis.shared_trajectory.among_runs`, with its ``dof``); where it has
+    at least ``AMONG_MIN_DOF`` degrees of freedom it is the reported effect and the verdict's
+    basis (``basis = 'among runs'``), and the pooled time-noise figure stays beside it."""
     seeds = sorted(s for s in var if s in base and var[s][stat] is not None
                    and base[s][stat] is not None)
     d = [var[s][stat] - base[s][stat] for s in seeds]
     out = {"seeds": seeds, "n": len(seeds), "mean": None, "ci_low": None, "ci_high": None,
            "noise": None, "verdict": None, "seeds_needed": None, "pooled": None,
-           "t_over_seeds": None}
+           "t_over_seeds": None, "among_runs": among, "basis": None}
+    if among is not None and among.get("ci_low") is not None and \
+            (among.get("dof") or 0) >= AMONG_MIN_DOF:
+        out.update(mean=among["mean"], ci_low=among["ci_low"], ci_high=among["ci_high"],
+                   noise=f"among runs, {among['dof']} dof", basis="among runs")
+        out["verdict"] = verdict_of(out["ci_low"], out["ci_high"], RESOLVE[stat])
+        out["seeds_needed"] = _runs_needed(among, RESOLVE[stat])
     if not seeds:
         return out
     var_d, dof = [], []
@@ -163,19 +192,58 @@ def paired(var: dict[int, dict], base: dict[int, dict], stat: str) -> dict:
         dof.append(nd[0] + nd[1] if ok else None)
     p = pooled_effect(d, var_d, dof)
     out["pooled"] = p
-    out["mean"] = p["mean"] if p["mean"] is not None else float(np.mean(d))
-    if p["ci_low"] is not None:
-        out.update(ci_low=p["ci_low"], ci_high=p["ci_high"],
+    if out["basis"] is not None:
+        pass  # the among-runs figure is reported; the pooled one stays in "pooled"
+    elif p["ci_low"] is not None:
+        out.update(mean=p["mean"], ci_low=p["ci_low"], ci_high=p["ci_high"], basis="time noise",
                    noise="seeds" if (p["tau"] or 0) > 0 else
                    "time (one seed)" if p["n"] == 1 else f"time, {p['n']} seeds")
-        out["verdict"] = ("reduces" if out["ci_high"] < 0 else "raises" if out["ci_low"] > 0
-                          else "unresolved")
+        out["verdict"] = verdict_of(out["ci_low"], out["ci_high"], RESOLVE[stat])
         out["seeds_needed"] = seeds_for(p["se_per_seed"], RESOLVE[stat], len(seeds))
+    else:
+        out["mean"] = p["mean"] if p["mean"] is not None else float(np.mean(d))
     if len(seeds) >= 2:
         c = mean_ci(d)
         out["t_over_seeds"] = {"mean": c["mean"], "ci_low": c["ci_low"],
                                "ci_high": c["ci_high"], "spread": c["std"]}
     return out
+
+
+def verdict_of(lo: float, hi: float, size: float) -> str:
+    """``reduces`` / ``raises`` when the 95 % interval excludes zero; ``no effect of SIZE``
+    when it lies inside +-``size`` (an effect that large is excluded); else ``unresolved``."""
+    if hi < 0:
+        return "reduces"
+    if lo > 0:
+        return "raises"
+    return "no effect of that size" if -size < lo and hi < size else "unresolved"
+
+
+def _runs_needed(among: dict, half_width: float) -> int | None:
+    """Runs per setting (the baseline with as many) for a 95 % half-width of ``half_width``
+    at the among-runs noise seen: n = 2 (t s / h)^2, t at the pooled dof so far."""
+    se, n, nb = among.get("se"), among.get("n"), among.get("n_baseline")
+    if not se or not n or not nb:
+        return None
+    s = se / math.sqrt(1.0 / n + 1.0 / nb)  # one run's noise
+    return max(n, math.ceil(2.0 * (t975(among["dof"]) * s / half_width) ** 2))
+
+
+def shared_trajectory(settings: list[dict], block_s: float = BLOCK_S) -> dict | None:
+    """Whether the runs share a trajectory over the window, and the runs' mean tilt with it
+    (:func:`plaiting.analysis.shared_trajectory.decompose` and ``ensemble_mean`` over every
+    run's tilt series on the frames all of them have); None for fewer than 2 runs."""
+    from plaiting.analysis.shared_trajectory import common_clock, decompose, ensemble_mean
+
+    series = [(r["tilt_series"]["t_s"], r["tilt_series"]["deg"])
+              for s in settings for r in s["per_seed"]]
+    if len(series) < 2:
+        return None
+    t, X = common_clock(series)
+    if t.size < 2:
+        return None
+    return {"n_runs": len(series), "from_s": float(t[0]), "to_s": float(t[-1]),
+            "decompose": decompose(t, X, block_s), "ensemble": ensemble_mean(t, X, block_s)}
 
 
 def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | None = None,
@@ -213,6 +281,9 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
         raise VariantError(f"--baseline: {baseline} is not a setting of this sweep; give 0 to "
                            f"{len(points) - 1} (the plan's order)")
     base = by_point[points[baseline]]
+    among = {st: among_runs([(i, seed, r[st]) for i, k in enumerate(points)
+                             for seed, r in by_point[k]["runs"].items()], baseline)
+             for st in STATS}
     settings = []
     for i, key in enumerate(points):
         p = by_point[key]
@@ -222,16 +293,26 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
                "over_seeds": {st: mean_ci([r[st] for r in p["runs"].values()])
                               for st in (*STATS, "v_over_u", "bend_inner_share")}}
         if i != baseline:
-            row["against_baseline"] = {st: paired(p["runs"], base["runs"], st) for st in STATS}
+            row["against_baseline"] = {
+                st: paired(p["runs"], base["runs"], st,
+                           _with_dof(among[st]["effects"].get(i), among[st]["dof"]))
+                for st in STATS}
         settings.append(row)
     walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
     left = len(runs) - len(done)
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
+            "shared_trajectory": shared_trajectory(settings),
+            "among_runs_noise": {st: {k: among[st][k] for k in ("s2", "dof", "seed_f",
+                                                               "seed_p")} for st in STATS},
             "progress": {"planned": len(runs), "done": len(runs) - left, "left": left,
                          "median_wall_s_per_run": med,
                          "wall_h_left": med * left / 3600.0 if med is not None else None}}
+
+
+def _with_dof(effect: dict | None, dof: int | None) -> dict | None:
+    return None if effect is None else {**effect, "dof": dof}
 
 
 def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
@@ -243,8 +324,10 @@ def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
     return s
 
 
-def _verdict(c: dict) -> str:
+def _verdict(c: dict, size: str = "") -> str:
     v = c["verdict"] or "n/a"
+    if v == "no effect of that size":
+        v = f"no effect of {size}" if size else v
     return v + (f", ~{c['seeds_needed']} seeds" if v == "unresolved" and c["seeds_needed"]
                 else "")
 
@@ -263,23 +346,55 @@ def setting_table(res: dict) -> tuple[list[str], list[list[str]]]:
 
 
 def paired_table(res: dict) -> tuple[list[str], list[list[str]]]:
-    """(headers, rows): each setting against the baseline, paired by seed."""
+    """(headers, rows): each setting against the baseline: the reported effect (its basis in
+    ``noise``), then mean |tilt| paired by seed on the runs' time noise and over seeds."""
     rows = []
     for s in res["settings"]:
         a = s.get("against_baseline")
         if not a:
             continue
         m = a["abs_mean_deg"]
-        rows.append([s["label"], str(m["n"]), _ci(a["mean_deg"], "{:+.2f}"),
+        rows.append([s["label"], str(len(s["per_seed"])), _ci(a["mean_deg"], "{:+.2f}"),
                      _ci(m, "{:+.2f}"), _ci(a["frac_beyond"], "{:+.0f}", 100),
                      _ci(a["bed_tau"], "{:+.2f}"), m["noise"] or "n/a",
-                     f"{_verdict(m)}; {_verdict(a['frac_beyond'])}",
-                     _ci(m["t_over_seeds"] or {}, "{:+.2f}")])
-    return (["setting", "seeds", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (points)",
+                     f"{_verdict(m, '1°')}; {_verdict(a['frac_beyond'], '5 points')}",
+                     _ci(m["pooled"] or {}, "{:+.2f}"), _ci(m["t_over_seeds"] or {}, "{:+.2f}")])
+    return (["setting", "runs", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (points)",
              "bed order tau", "noise", "verdict (abs tilt; beyond 5°)",
-             "abs tilt, t over seeds (°)"], rows)
+             "abs tilt, paired on time noise (°)", "abs tilt, t over seeds (°)"], rows)
 
 
+def shared_lines(res: dict) -> list[str]:
+    """Sentences: whether the runs share a trajectory, and the runs' mean tilt with it."""
+    sh = res.get("shared_trajectory")
+    if not sh:
+        return []
+    d, e = sh["decompose"], sh["ensemble"]
+    out = []
+    if d["f_time"] is not None:
+        out.append(
+            f"Shared trajectory ({sh['n_runs']} runs on one clock, {sh['from_s']:g}–"
+            f"{sh['to_s']:g} s, {d['block_s']:g} s blocks): F of the blocks "
+            f"{d['f_time']:.1f} (p {d['p_time']:.2g}); {_f(d['shared_fraction'], '{:.0%}')} of "
+            "a block mean's variance is common to every run. A difference of settings over "
+            "the window cancels it, so the effects above take their noise from the spread "
+            "among runs about setting + seed where that has "
+            f"{AMONG_MIN_DOF} or more degrees of freedom; a run's own block SE counts it and "
+            "overstates that noise.")
+    sn = (res.get("among_runs_noise") or {}).get("mean_deg") or {}
+    if sn.get("seed_f") is not None:
+        out.append(f"Do the seeds themselves differ (mean tilt, beyond the settings)? F "
+                   f"{sn['seed_f']:.2f} (p {sn['seed_p']:.2g}) on the among-runs noise "
+                   f"({sn['dof']} dof).")
+    if e["mean"] is not None:
+        lad = " / ".join(_f(v, "{:.2f}") for v in e["se_by_block_s"].values())
+        ind = e["as_if_independent"] or {}
+        out.append(
+            f"Mean tilt over the runs, with the shared trajectory's time noise: "
+            f"{_ci(e, '{:+.2f}')}° (SE {_f(e['se'], '{:.2f}')}, {e['n_blocks']} blocks; SE at "
+            f"2.5 / 5 / 10 / 20 s blocks {lad}); as if the runs shared nothing: "
+            f"{_ci(ind, '{:+.2f}')}°.")
+    return out
 def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
     """(headers, rows): every run's own figures over the window."""
     rows = []
@@ -317,8 +432,11 @@ def _md(table: tuple[list[str], list[list[str]]]) -> list[str]:
 def markdown(res: dict) -> str:
     """The result of :func:`variant_effects` as markdown tables."""
     lines = [f"Ledger {res['ledger']}, " + headline(res), "", *_md(setting_table(res)), "",
-             "Against the baseline, paired by seed (95 % interval):", "",
-             *_md(paired_table(res)), "", "Per run:", "", *_md(run_table(res))]
+             "Against the baseline, paired by seed (95 % interval; the noise, in its column: "
+             "the spread among runs about setting + seed where that has "
+             f"{AMONG_MIN_DOF} or more degrees of freedom, else the runs' time noise):", "",
+             *_md(paired_table(res)), "", *shared_lines(res), "", "Per run:", "",
+             *_md(run_table(res))]
     return "\n".join(lines + [f"- {n}" for n in res["notes"]])
 
 
