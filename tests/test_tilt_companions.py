@@ -193,3 +193,32 @@ def test_tilt_answer_arguments_are_refused_in_one_line(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert said in err and err.startswith("error:") and "\n" not in err
+
+
+def test_runs_over_one_window_are_taken_on_one_clock():
+    """Three forks over the same window sharing most of their tilt are one group, whose mean
+    carries the shared series' time noise (the ensemble's block SE); a run over another
+    window stands alone."""
+    from plaiting.analysis.shared_trajectory import common_clock, ensemble_mean
+    from plaiting.report.tilt_answer import ESTIMATORS, shared_over_runs
+
+    rng = np.random.default_rng(3)
+    t = np.arange(260.0, 290.01, 0.5)
+    shared = 4.0 * _ar1(rng, t.size, 0.8)
+
+    def answer(name, tt, deg):
+        return {"run": name, "from_s": float(tt[0]), "to_s": float(tt[-1]),
+                "tilt_series": {"t_s": tt.tolist(), **{k: deg.tolist() for k in ESTIMATORS}}}
+
+    runs = [answer(f"r{i}", t, shared + 0.5 * rng.standard_normal(t.size)) for i in range(3)]
+    other = answer("late", t + 100.0, rng.standard_normal(t.size))
+    (g,) = shared_over_runs([*runs, other])
+    assert g["runs"] == ["r0", "r1", "r2"] and (g["from_s"], g["to_s"]) == (260.0, 290.0)
+    m = g["estimators"]["mass"]
+    want = ensemble_mean(*common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"])
+                                        for a in runs]), 5.0)
+    assert m["ensemble"]["mean"] == pytest.approx(want["mean"])
+    assert m["ensemble"]["se"] == pytest.approx(want["se"])
+    assert m["decompose"]["p_time"] < 1e-6 and m["decompose"]["shared_fraction"] > 0.8
+    ind = m["ensemble"]["as_if_independent"]
+    assert ind["ci_high"] - ind["ci_low"] < m["ensemble"]["ci_high"] - m["ensemble"]["ci_low"]

@@ -13,7 +13,9 @@ position, the bend walls' normal loads and the inner wall's share of them (run f
 record the walls' load), and the arm's sweep phase
 (:mod:`plaiting.analysis.tilt_companions`; intervals on the effective number of frames).
 Several runs (seeds) are pooled by their per-run means (mean of means, t interval over
-runs).
+runs). Runs answered over the same window (forks of one state) are also taken on one clock:
+whether they share a trajectory, and their mean tilt with that trajectory's time noise
+(:func:`shared_over_runs`), the interval to quote where they do.
 
     python -m plaiting.report.tilt_answer RUN.h5[@T0:T1] [RUN2.h5 ...] [--ledger DIR]
         [--from T] [--to T] [--json]
@@ -142,7 +144,10 @@ def answer_of(met: dict, fs: dict, scn: dict, t_frames, lo: float, hi: float,
     comp_series.update(bend_wall_series(fs, win))
     comp_series = {k: v for k, v in comp_series.items() if v is not None and len(v) == len(t)}
     period = float(scn.get("emitter", {}).get("period_s") or 0.0)
+    series = {"t_s": t.tolist(), **{name: float_array(met[g][k])[win].tolist()
+                                    for name, (g, k) in ESTIMATORS.items()}}
     return {"run": run, "from_s": float(lo), "to_s": float(hi), "estimators": est,
+            "tilt_series": series,
             "companions": companions(tilt, comp_series),
             "arm_phase": phase_correlation(t, tilt, period) if period else None,
             "means": {k: _nanmean(comp_series[k]) for k in
@@ -197,6 +202,34 @@ def pooled(answers: list[dict]) -> dict:
         vals = [a["estimators"][name]["mean_deg"] for a in answers
                 if a["estimators"][name]["mean_deg"] is not None]
         out[name] = mean_ci(vals)
+    return out
+
+
+def shared_over_runs(answers: list[dict]) -> list[dict]:
+    """Runs answered over the same window (forks of one state, say): per group of two or more,
+    whether they share a trajectory and their mean tilt with its time noise, per estimator
+    (:func:`plaiting.analysis.shared_trajectory.decompose` and ``ensemble_mean`` on the
+    frames all of them have). The mean of means of :func:`pooled` treats the runs as
+    sharing nothing; where they share a trajectory, this is the interval to quote."""
+    from plaiting.analysis.shared_trajectory import common_clock, decompose, ensemble_mean
+
+    groups: dict[tuple, list[dict]] = {}
+    for a in answers:
+        if a.get("tilt_series"):
+            groups.setdefault((round(a["from_s"], 3), round(a["to_s"], 3)), []).append(a)
+    out = []
+    for (lo, hi), runs in groups.items():
+        if len(runs) < 2:
+            continue
+        est = {}
+        for name in ESTIMATORS:
+            t, X = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"][name])
+                                 for a in runs])
+            if t.size >= 2:
+                est[name] = {"decompose": decompose(t, X, BLOCK_S),
+                             "ensemble": ensemble_mean(t, X, BLOCK_S, LADDER_BLOCKS_S)}
+        out.append({"from_s": lo, "to_s": hi, "runs": [a["run"] for a in runs],
+                    "estimators": est})
     return out
 
 
@@ -262,6 +295,22 @@ def markdown(answers: list[dict]) -> str:
         for name, c in pooled(answers).items():
             lines.append(f"| {name} | {_f(c.get('mean'))}° | {_f(c.get('ci_low'))} to "
                          f"{_f(c.get('ci_high'))}° | {c.get('n')} |")
+        for g in shared_over_runs(answers):
+            lines += ["", f"Over the {len(g['runs'])} runs of the window {g['from_s']:g}–"
+                      f"{g['to_s']:g} s on one clock (forks of one state share a trajectory: "
+                      "the mean of means above then counts only the runs' own noise):", "",
+                      "| estimator | mean, with the shared trajectory | SE | SE at 2.5 / 5 / "
+                      "10 / 20 s blocks | as if the runs shared nothing | shared trajectory: F "
+                      "(p) | its share of a 5 s block mean |", "|---|---|---|---|---|---|---|"]
+            for name, c in g["estimators"].items():
+                e, d = c["ensemble"], c["decompose"]
+                ind = e["as_if_independent"] or {}
+                lad = " / ".join(_f(v, "{:.2f}") for v in e["se_by_block_s"].values())
+                lines.append(
+                    f"| {name} | {_f(e['mean'])}° ({_f(e['ci_low'])} to {_f(e['ci_high'])}) | "
+                    f"{_f(e['se'], '{:.2f}')}° | {lad} | {_f(ind.get('ci_low'))} to "
+                    f"{_f(ind.get('ci_high'))}° | {_f(d['f_time'], '{:.1f}')} "
+                    f"({_f(d['p_time'], '{:.2g}')}) | {_f(d['shared_fraction'], '{:.0%}')} |")
         links = pooled_links(answers)
         lines += ["", "| goes with (mass tilt), pooled | r | 95 % interval | runs | N eff | "
                   "runs disagree (p) | |", "|---|---|---|---|---|---|---|"]
@@ -317,6 +366,7 @@ def main(argv=None) -> int:
         answers += ledger_answers(a.ledger, a.t_from, a.t_to, a.include_stale)
     if a.json:
         print(json.dumps(json_safe({"runs": answers, "pooled": pooled(answers),
+                                    "shared_over_runs": shared_over_runs(answers),
                                     "pooled_links": pooled_links(answers)}), indent=1))
     else:
         print(markdown(answers))
