@@ -200,6 +200,7 @@ def test_runs_over_one_window_are_taken_on_one_clock():
     carries the shared series' time noise (the ensemble's block SE); a run over another
     window stands alone."""
     from plaiting.analysis.shared_trajectory import common_clock, ensemble_mean
+    from plaiting.analysis.tilt_companions import companions
     from plaiting.report.tilt_answer import ESTIMATORS, shared_over_runs
 
     rng = np.random.default_rng(3)
@@ -210,15 +211,26 @@ def test_runs_over_one_window_are_taken_on_one_clock():
         return {"run": name, "from_s": float(tt[0]), "to_s": float(tt[-1]),
                 "tilt_series": {"t_s": tt.tolist(), **{k: deg.tolist() for k in ESTIMATORS}}}
 
-    runs = [answer(f"r{i}", t, shared + 0.5 * rng.standard_normal(t.size)) for i in range(3)]
+    runs = []
+    for i in range(3):
+        own = 2.0 * rng.standard_normal(t.size)
+        a = answer(f"r{i}", t, shared + own)
+        # a companion that follows the run's own tilt and runs against the shared part
+        a["_companion_series"] = {"gap": own + 0.5 * rng.standard_normal(t.size) - shared}
+        runs.append(a)
     other = answer("late", t + 100.0, rng.standard_normal(t.size))
     (g,) = shared_over_runs([*runs, other])
+    own_r = g["companions_own"]["gap"]
+    assert own_r["runs"] == 3 and own_r["ci_low"] > 0.8  # the own parts: r ~0.97
+    raw = companions(np.asarray(runs[0]["tilt_series"]["mass"]),
+                     {"gap": runs[0]["_companion_series"]["gap"]})["gap"]
+    assert raw["r"] < 0.3  # one run's raw series mixes the two
     assert g["runs"] == ["r0", "r1", "r2"] and (g["from_s"], g["to_s"]) == (260.0, 290.0)
     m = g["estimators"]["mass"]
     want = ensemble_mean(*common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"])
                                         for a in runs]), 5.0)
     assert m["ensemble"]["mean"] == pytest.approx(want["mean"])
     assert m["ensemble"]["se"] == pytest.approx(want["se"])
-    assert m["decompose"]["p_time"] < 1e-6 and m["decompose"]["shared_fraction"] > 0.8
+    assert m["decompose"]["p_time"] < 1e-3 and m["decompose"]["shared_fraction"] > 0.5
     ind = m["ensemble"]["as_if_independent"]
     assert ind["ci_high"] - ind["ci_low"] < m["ensemble"]["ci_high"] - m["ensemble"]["ci_low"]

@@ -147,7 +147,7 @@ def answer_of(met: dict, fs: dict, scn: dict, t_frames, lo: float, hi: float,
     series = {"t_s": t.tolist(), **{name: float_array(met[g][k])[win].tolist()
                                     for name, (g, k) in ESTIMATORS.items()}}
     return {"run": run, "from_s": float(lo), "to_s": float(hi), "estimators": est,
-            "tilt_series": series,
+            "tilt_series": series, "_companion_series": comp_series,
             "companions": companions(tilt, comp_series),
             "arm_phase": phase_correlation(t, tilt, period) if period else None,
             "means": {k: _nanmean(comp_series[k]) for k in
@@ -229,7 +229,29 @@ def shared_over_runs(answers: list[dict]) -> list[dict]:
                 est[name] = {"decompose": decompose(t, X, BLOCK_S),
                              "ensemble": ensemble_mean(t, X, BLOCK_S, LADDER_BLOCKS_S)}
         out.append({"from_s": lo, "to_s": hi, "runs": [a["run"] for a in runs],
-                    "estimators": est})
+                    "estimators": est, "companions_own": _own_links(runs)})
+    return out
+
+
+def _own_links(runs: list[dict]) -> dict:
+    """Each companion's r with the mass tilt on the runs' own parts (each run's series less
+    the mean at that frame over the runs that record the companion, for both), pooled over
+    those runs (two or more): what goes with the tilt beyond the trajectory they share."""
+    from plaiting.analysis.shared_trajectory import common_clock
+
+    names = list(dict.fromkeys(n for a in runs for n in a.get("_companion_series", {})))
+    out = {}
+    for n in names:
+        have = [a for a in runs if n in a.get("_companion_series", {})]
+        if len(have) < 2:
+            continue
+        _, T = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in have])
+        _, C = common_clock([(a["tilt_series"]["t_s"], a["_companion_series"][n]) for a in have])
+        if not T.size or C.shape != T.shape:
+            continue
+        own_t, own_c = T - np.nanmean(T, axis=0), C - np.nanmean(C, axis=0)
+        out[n] = pooled_correlation([companions(own_t[i], {n: own_c[i]})[n]
+                                     for i in range(len(have))])
     return out
 
 
@@ -311,6 +333,15 @@ def markdown(answers: list[dict]) -> str:
                     f"{_f(e['se'], '{:.2f}')}° | {lad} | {_f(ind.get('ci_low'))} to "
                     f"{_f(ind.get('ci_high'))}° | {_f(d['f_time'], '{:.1f}')} "
                     f"({_f(d['p_time'], '{:.2g}')}) | {_f(d['shared_fraction'], '{:.0%}')} |")
+            if g["companions_own"]:
+                lines += ["", "| goes with (mass tilt), on the runs' own parts | r | 95 % "
+                          "interval | runs | N eff | runs disagree (p) |",
+                          "|---|---|---|---|---|---|"]
+                for name, c in g["companions_own"].items():
+                    lines.append(f"| {name} | {_f(c['r'])} | {_f(c['ci_low'])} to "
+                                 f"{_f(c['ci_high'])} | {c['runs']} | "
+                                 f"{_f(c['n_eff'], '{:.0f}')} | "
+                                 f"{_f(c['p_heterogeneity'], '{:.2g}')} |")
         links = pooled_links(answers)
         lines += ["", "| goes with (mass tilt), pooled | r | 95 % interval | runs | N eff | "
                   "runs disagree (p) | |", "|---|---|---|---|---|---|---|"]
@@ -365,7 +396,8 @@ def main(argv=None) -> int:
     if a.ledger:
         answers += ledger_answers(a.ledger, a.t_from, a.t_to, a.include_stale)
     if a.json:
-        print(json.dumps(json_safe({"runs": answers, "pooled": pooled(answers),
+        shown = [{k: v for k, v in a.items() if not k.startswith("_")} for a in answers]
+        print(json.dumps(json_safe({"runs": shown, "pooled": pooled(answers),
                                     "shared_over_runs": shared_over_runs(answers),
                                     "pooled_links": pooled_links(answers)}), indent=1))
     else:
