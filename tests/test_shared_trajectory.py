@@ -15,6 +15,7 @@ from plaiting.analysis.shared_trajectory import (
     common_clock,
     decompose,
     ensemble_mean,
+    spread_by_block,
 )
 
 FRAME_S, N_FRAMES = 0.5, 60  # a 30 s window of 0.5 s frames, as the tilt sweep's
@@ -144,3 +145,18 @@ def test_among_runs_by_hand():
     assert cut["effects"]["w"]["mean"] is None
     assert math.isclose(cut["effects"]["v"]["mean"], 4.0)
     assert among_runs([("v", 1, 1.0), ("v", 2, 2.0)], "b")["effects"]["v"]["mean"] is None
+
+
+def test_spread_by_block_follows_forks_parting():
+    """Runs identical at first whose own noise grows in: no spread in the first block, the
+    spread of independent block means at the end."""
+    rng = np.random.default_rng(21)
+    t = np.arange(N_FRAMES) * FRAME_S
+    ramp = np.clip(t / 20.0, 0.0, 1.0)  # the own part grows in over 20 s
+    X = 3.0 * rng.standard_normal(N_FRAMES)[None, :] + \
+        ramp[None, :] * 5.0 * rng.standard_normal((400, N_FRAMES))
+    sp = spread_by_block(t, X, 5.0)
+    assert sp["t0_s"] == [0.0, 5.0, 10.0, 15.0, 20.0, 25.0]
+    assert sp["sd_among"][0] < 0.4 * sp["sd_among"][-1]
+    # the last blocks: 10 independent frames of sd 5 per run, so sd 5 / sqrt(10)
+    assert sp["sd_among"][-1] == pytest.approx(5.0 / math.sqrt(10), rel=0.12)

@@ -10,6 +10,7 @@ series (a bed tilt) is then, run r, frame t,
 with ``c`` the trajectory the forks share (the same in every run), ``mu_r`` the run's setting
 and ``e`` the run's own noise. Its consequences, each a function here:
 
+- :func:`spread_by_block`, how the forks part: the spread of their block means over time.
 - :func:`decompose`, whether the forks share a trajectory. It is a two-way analysis of
   variance of the block means (runs x blocks, one value per cell). It returns:
   - F of the blocks against the residual, with its p-value;
@@ -74,6 +75,24 @@ def block_means(t: np.ndarray, X: np.ndarray, block_s: float) -> np.ndarray:
         if np.all(np.isfinite(cell).sum(axis=1) >= 0.5 * per_block):
             cols.append(np.nanmean(cell, axis=1))
     return np.array(cols).T if cols else np.empty((X.shape[0], 0))
+
+
+def spread_by_block(t: np.ndarray, X: np.ndarray, block_s: float = 5.0) -> dict:
+    """How the forks part: per block of ``block_s`` from t[0], its start time (s), the mean
+    over the runs and the standard deviation among the runs of their block means. Forks of
+    one state start with no spread; once it levels off at sqrt(shared + own variance of a
+    block mean of independent runs) they have parted. Returns lists t0_s, mean, sd_among."""
+    B = block_means(t, X, block_s)
+    if B.shape[1] == 0 or t.size < 2:
+        return {"block_s": float(block_s), "t0_s": [], "mean": [], "sd_among": []}
+    k = np.floor((t - t[0]) / block_s + 1e-9).astype(np.int64)
+    per_block = max(1.0, block_s / float(np.median(np.diff(t))))
+    kept = [b for b in np.unique(k)
+            if np.all(np.isfinite(X[:, k == b]).sum(axis=1) >= 0.5 * per_block)]
+    return {"block_s": float(block_s), "t0_s": [float(t[0] + block_s * b) for b in kept],
+            "mean": B.mean(axis=0).tolist(),
+            "sd_among": (B.std(axis=0, ddof=1) if B.shape[0] > 1
+                         else np.full(B.shape[1], np.nan)).tolist()}
 
 
 def decompose(t: np.ndarray, X: np.ndarray, block_s: float = 5.0) -> dict:
@@ -220,4 +239,5 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
     return out
 
 
-__all__ = ["common_clock", "block_means", "decompose", "ensemble_mean", "among_runs"]
+__all__ = ["common_clock", "block_means", "spread_by_block", "decompose", "ensemble_mean",
+           "among_runs"]

@@ -233,7 +233,12 @@ def shared_trajectory(settings: list[dict], block_s: float = BLOCK_S) -> dict | 
     """Whether the runs share a trajectory over the window, and the runs' mean tilt with it
     (:func:`plaiting.analysis.shared_trajectory.decompose` and ``ensemble_mean`` over every
     run's tilt series on the frames all of them have); None for fewer than 2 runs."""
-    from plaiting.analysis.shared_trajectory import common_clock, decompose, ensemble_mean
+    from plaiting.analysis.shared_trajectory import (
+        common_clock,
+        decompose,
+        ensemble_mean,
+        spread_by_block,
+    )
 
     series = [(r["tilt_series"]["t_s"], r["tilt_series"]["deg"])
               for s in settings for r in s["per_seed"]]
@@ -243,7 +248,8 @@ def shared_trajectory(settings: list[dict], block_s: float = BLOCK_S) -> dict | 
     if t.size < 2:
         return None
     return {"n_runs": len(series), "from_s": float(t[0]), "to_s": float(t[-1]),
-            "decompose": decompose(t, X, block_s), "ensemble": ensemble_mean(t, X, block_s)}
+            "decompose": decompose(t, X, block_s), "ensemble": ensemble_mean(t, X, block_s),
+            "spread": spread_by_block(t, X, block_s)}
 
 
 def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | None = None,
@@ -394,7 +400,16 @@ def shared_lines(res: dict) -> list[str]:
             f"{_ci(e, '{:+.2f}')}° (SE {_f(e['se'], '{:.2f}')}, {e['n_blocks']} blocks; SE at "
             f"2.5 / 5 / 10 / 20 s blocks {lad}); as if the runs shared nothing: "
             f"{_ci(ind, '{:+.2f}')}°.")
+    sp = sh["spread"]
+    if sp["t0_s"]:
+        out.append(f"The runs' {sp['block_s']:g} s block means by block start (s), the mean "
+                   "over the runs / the sd among them: " + "; ".join(
+                       f"{t0:g}: {_f(m, '{:+.1f}')} / {_f(v, '{:.1f}')}"
+                       for t0, m, v in zip(sp["t0_s"], sp["mean"], sp["sd_among"],
+                                           strict=True)) + ".")
     return out
+
+
 def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
     """(headers, rows): every run's own figures over the window."""
     rows = []
