@@ -447,6 +447,8 @@ def _md(table: tuple[list[str], list[list[str]]]) -> list[str]:
 def markdown(res: dict) -> str:
     """The result of :func:`variant_effects` as markdown tables."""
     lines = [f"Ledger {res['ledger']}, " + headline(res), "", *_md(setting_table(res)), "",
+             "(Over the seeds of one fork state: these intervals leave out the trajectory the "
+             "runs share, below.)", "",
              "Against the baseline, paired by seed (95 % interval; the noise, in its column: "
              "the spread among runs about setting + seed where that has "
              f"{AMONG_MIN_DOF} or more degrees of freedom, else the runs' time noise):", "",
