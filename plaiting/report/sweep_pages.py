@@ -226,12 +226,12 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
     (:mod:`plaiting.report.variant_effects`): a section, a summary line per setting."""
     if ledger is None or info.get("mode") != "list":
         return None
-    from plaiting.report.variant_effects import (
+    from plaiting.report.variant_effects import variant_effects
+    from plaiting.report.variant_tables import (
         headline,
         paired_table,
         setting_table,
         shared_lines,
-        variant_effects,
     )
 
     res = variant_effects(ledger, from_s=from_s)

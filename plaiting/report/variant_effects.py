@@ -67,7 +67,7 @@ from plaiting.analysis.pooled_effect import pooled_effect, seeds_for
 from plaiting.analysis.shared_trajectory import among_runs
 from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci, t975
 from plaiting.jsonsafe import json_safe
-from plaiting.report.tilt_answer import _f, bend_wall_series
+from plaiting.report.tilt_answer import bend_wall_series
 
 THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0
@@ -309,7 +309,7 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
-            "shared_trajectory": shared_trajectory(settings),
+            "shared_trajectory": shared_trajectory(settings), "among_min_dof": AMONG_MIN_DOF,
             "among_runs_noise": {st: {k: among[st][k] for k in ("s2", "dof", "seed_f",
                                                                "seed_p")} for st in STATS},
             "progress": {"planned": len(runs), "done": len(runs) - left, "left": left,
@@ -319,142 +319,6 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
 
 def _with_dof(effect: dict | None, dof: int | None) -> dict | None:
     return None if effect is None else {**effect, "dof": dof}
-
-
-def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
-    if c.get("mean") is None:
-        return "n/a"
-    s = _f(k * c["mean"], fmt)
-    if c.get("ci_low") is not None:
-        s += f" ({_f(k * c['ci_low'], fmt)} to {_f(k * c['ci_high'], fmt)})"
-    return s
-
-
-def _verdict(c: dict, size: str = "") -> str:
-    v = c["verdict"] or "n/a"
-    if v == "no effect of that size":
-        v = f"no effect of {size}" if size else v
-    return v + (f", ~{c['seeds_needed']} seeds" if v == "unresolved" and c["seeds_needed"]
-                else "")
-
-
-def setting_table(res: dict) -> tuple[list[str], list[list[str]]]:
-    """(headers, rows): each setting over its seeds (95 % t intervals)."""
-    rows = []
-    for s in res["settings"]:
-        o = s["over_seeds"]
-        rows.append([s["label"], f"{s['done']} of {s['planned']}",
-                     _ci(o["mean_deg"], "{:+.2f}"), _ci(o["abs_mean_deg"], "{:.2f}"),
-                     _ci(o["frac_beyond"], "{:.0f}", 100), _ci(o["v_over_u"], "{:.2f}"),
-                     _ci(o["bed_tau"], "{:.2f}")])
-    return (["setting", "seeds", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (%)",
-             "V / U", "bed order tau"], rows)
-
-
-def paired_table(res: dict) -> tuple[list[str], list[list[str]]]:
-    """(headers, rows): each setting against the baseline: the reported effect (its basis in
-    ``noise``), then mean |tilt| paired by seed on the runs' time noise and over seeds."""
-    rows = []
-    for s in res["settings"]:
-        a = s.get("against_baseline")
-        if not a:
-            continue
-        m = a["abs_mean_deg"]
-        rows.append([s["label"], str(len(s["per_seed"])), _ci(a["mean_deg"], "{:+.2f}"),
-                     _ci(m, "{:+.2f}"), _ci(a["frac_beyond"], "{:+.0f}", 100),
-                     _ci(a["bed_tau"], "{:+.2f}"), m["noise"] or "n/a",
-                     f"{_verdict(m, '1°')}; {_verdict(a['frac_beyond'], '5 points')}",
-                     _ci(m["pooled"] or {}, "{:+.2f}"), _ci(m["t_over_seeds"] or {}, "{:+.2f}")])
-    return (["setting", "runs", "mean tilt (°)", "mean abs tilt (°)", "beyond 5° (points)",
-             "bed order tau", "noise", "verdict (abs tilt; beyond 5°)",
-             "abs tilt, paired on time noise (°)", "abs tilt, t over seeds (°)"], rows)
-
-
-def shared_lines(res: dict) -> list[str]:
-    """Sentences: whether the runs share a trajectory, and the runs' mean tilt with it."""
-    sh = res.get("shared_trajectory")
-    if not sh:
-        return []
-    d, e = sh["decompose"], sh["ensemble"]
-    out = []
-    if d["f_time"] is not None:
-        out.append(
-            f"Shared trajectory ({sh['n_runs']} runs on one clock, {sh['from_s']:g}–"
-            f"{sh['to_s']:g} s, {d['block_s']:g} s blocks): F of the blocks "
-            f"{d['f_time']:.1f} (p {d['p_time']:.2g}); {_f(d['shared_fraction'], '{:.0%}')} of "
-            "a block mean's variance is common to every run. A difference of settings over "
-            "the window cancels it, so the effects above take their noise from the spread "
-            "among runs about setting + seed where that has "
-            f"{AMONG_MIN_DOF} or more degrees of freedom; a run's own block SE counts it and "
-            "overstates that noise.")
-    sn = (res.get("among_runs_noise") or {}).get("mean_deg") or {}
-    if sn.get("seed_f") is not None:
-        out.append(f"Do the seeds themselves differ (mean tilt, beyond the settings)? F "
-                   f"{sn['seed_f']:.2f} (p {sn['seed_p']:.2g}) on the among-runs noise "
-                   f"({sn['dof']} dof).")
-    if e["mean"] is not None:
-        lad = " / ".join(_f(v, "{:.2f}") for v in e["se_by_block_s"].values())
-        ind = e["as_if_independent"] or {}
-        out.append(
-            f"Mean tilt over the runs, with the shared trajectory's time noise: "
-            f"{_ci(e, '{:+.2f}')}° (SE {_f(e['se'], '{:.2f}')}, {e['n_blocks']} blocks; SE at "
-            f"2.5 / 5 / 10 / 20 s blocks {lad}); as if the runs shared nothing: "
-            f"{_ci(ind, '{:+.2f}')}°.")
-    sp = sh["spread"]
-    if sp["t0_s"]:
-        out.append(f"The runs' {sp['block_s']:g} s block means by block start (s), the mean "
-                   "over the runs / the sd among them: " + "; ".join(
-                       f"{t0:g}: {_f(m, '{:+.1f}')} / {_f(v, '{:.1f}')}"
-                       for t0, m, v in zip(sp["t0_s"], sp["mean"], sp["sd_among"],
-                                           strict=True)) + ".")
-    return out
-
-
-def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
-    """(headers, rows): every run's own figures over the window."""
-    rows = []
-    for s in res["settings"]:
-        for r in s["per_seed"]:
-            rows.append([s["label"], str(r["seed"]),
-                         f"{_f(r['from_s'], '{:g}')}–{_f(r['to_s'], '{:g}')}",
-                         f"{_f(r['mean_deg'])} ± {_f(r['mean_deg_se'], '{:.2f}')}",
-                         _f(r["abs_mean_deg"], "{:.2f}"), _f(r["frac_beyond"], "{:.0%}"),
-                         _f(r["v_over_u"], "{:.2f}"), _f(r["bend_inner_share"], "{:.2f}"),
-                         _f(r["bed_tau"], "{:.2f}")])
-    return (["setting", "seed", "window (s)", "mean tilt (°)", "mean abs tilt (°)",
-             "beyond 5°", "V / U", "bend inner share", "bed order tau"], rows)
-
-
-def headline(res: dict) -> str:
-    """One sentence: the window, the estimator and the runs done and left."""
-    pr = res["progress"]
-    win = f"t >= {res['from_s']:g} s" if res["from_s"] is not None else "every frame"
-    if res["to_s"] is not None:
-        win += f", t <= {res['to_s']:g} s"
-    return (f"{res['estimator']} estimator, {win}; {pr['done']} of {pr['planned']} planned "
-            "runs done" + (f", {pr['left']} left: ~{pr['wall_h_left']:.1f} h of one worker at "
-                           f"the median {pr['median_wall_s_per_run'] / 60:.0f} min per run so "
-                           "far (half that with two workers on two free cores)"
-                           if pr["wall_h_left"] is not None and pr["left"] else "") + ".")
-
-
-def _md(table: tuple[list[str], list[list[str]]]) -> list[str]:
-    head, rows = table
-    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + \
-        ["| " + " | ".join(r) + " |" for r in rows]
-
-
-def markdown(res: dict) -> str:
-    """The result of :func:`variant_effects` as markdown tables."""
-    lines = [f"Ledger {res['ledger']}, " + headline(res), "", *_md(setting_table(res)), "",
-             "(Over the seeds of one fork state: these intervals leave out the trajectory the "
-             "runs share, below.)", "",
-             "Against the baseline, paired by seed (95 % interval; the noise, in its column: "
-             "the spread among runs about setting + seed where that has "
-             f"{AMONG_MIN_DOF} or more degrees of freedom, else the runs' time noise):", "",
-             *_md(paired_table(res)), "", *shared_lines(res), "", "Per run:", "",
-             *_md(run_table(res))]
-    return "\n".join(lines + [f"- {n}" for n in res["notes"]])
 
 
 def main(argv=None) -> int:
@@ -479,6 +343,8 @@ def main(argv=None) -> int:
     except VariantError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    from plaiting.report.variant_tables import markdown
+
     print(json.dumps(json_safe(res), indent=1) if a.json else markdown(res))
     return 0
 
