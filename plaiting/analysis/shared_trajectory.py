@@ -170,6 +170,23 @@ def ensemble_mean(t: np.ndarray, X: np.ndarray, block_s: float = 5.0,
     return out
 
 
+def over_runs(series: list[tuple], block_s: float = 5.0,
+              ladder_s: tuple[float, ...] = (2.5, 5.0, 10.0, 20.0)) -> dict | None:
+    """The three views of runs over one window at once: ``series``, R pairs (t_s, v), on
+    their :func:`common_clock`; returns n_runs, from_s, to_s (the common frames' first and
+    last), ``decompose``, ``ensemble`` (:func:`ensemble_mean` with ``ladder_s``) and
+    ``spread`` (:func:`spread_by_block`). None for fewer than 2 runs or 2 common frames."""
+    if len(series) < 2:
+        return None
+    t, X = common_clock(series)
+    if t.size < 2:
+        return None
+    return {"n_runs": len(series), "from_s": float(t[0]), "to_s": float(t[-1]),
+            "decompose": decompose(t, X, block_s),
+            "ensemble": ensemble_mean(t, X, block_s, ladder_s),
+            "spread": spread_by_block(t, X, block_s)}
+
+
 def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
     """Each setting's effect against the baseline from the spread among runs.
 
@@ -181,7 +198,7 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
     difference pairs by seed where the design allows and drops anything a seed adds to every
     setting alike). Returns ``s2``, ``dof`` (None when 0), ``seed_f`` and ``seed_p`` (F of
     the seed term: do the seeds themselves differ beyond the noise), and ``effects``:
-    {setting: {"mean", "se", "ci_low", "ci_high", "n", "n_baseline"}}, mean = mu_setting -
+    {setting: {"mean", "se", "ci_low", "ci_high", "n", "n_baseline", "dof"}}, mean = mu_setting -
     mu_baseline, se from s2 (X'X)^-1, a t interval on ``dof``. None where the baseline has
     no run or the setting is not connected to it.
     """
@@ -224,7 +241,7 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
         if k == baseline:
             continue
         e = {"mean": None, "se": None, "ci_low": None, "ci_high": None, "n": n_of[k],
-             "n_baseline": n_of.get(baseline, 0)}
+             "n_baseline": n_of.get(baseline, 0), "dof": out["dof"]}
         if baseline in n_of:
             c = np.zeros(X.shape[1])
             c[j], c[settings.index(baseline)] = 1.0, -1.0
@@ -240,4 +257,4 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
 
 
 __all__ = ["common_clock", "block_means", "spread_by_block", "decompose", "ensemble_mean",
-           "among_runs"]
+           "over_runs", "among_runs"]

@@ -211,7 +211,7 @@ def shared_over_runs(answers: list[dict]) -> list[dict]:
     (:func:`plaiting.analysis.shared_trajectory.decompose` and ``ensemble_mean`` on the
     frames all of them have). The mean of means of :func:`pooled` treats the runs as
     sharing nothing; where they share a trajectory, this is the interval to quote."""
-    from plaiting.analysis.shared_trajectory import common_clock, decompose, ensemble_mean
+    from plaiting.analysis.shared_trajectory import over_runs
 
     groups: dict[tuple, list[dict]] = {}
     for a in answers:
@@ -223,11 +223,10 @@ def shared_over_runs(answers: list[dict]) -> list[dict]:
             continue
         est = {}
         for name in ESTIMATORS:
-            t, X = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"][name])
-                                 for a in runs])
-            if t.size >= 2:
-                est[name] = {"decompose": decompose(t, X, BLOCK_S),
-                             "ensemble": ensemble_mean(t, X, BLOCK_S, LADDER_BLOCKS_S)}
+            v = over_runs([(a["tilt_series"]["t_s"], a["tilt_series"][name]) for a in runs],
+                          BLOCK_S, LADDER_BLOCKS_S)
+            if v is not None:
+                est[name] = {"decompose": v["decompose"], "ensemble": v["ensemble"]}
         out.append({"from_s": lo, "to_s": hi, "runs": [a["run"] for a in runs],
                     "estimators": est, "companions_own": _own_links(runs)})
     return out

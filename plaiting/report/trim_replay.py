@@ -82,8 +82,8 @@ def entry_replay(entry: dict, averages_s=AVERAGES_S, from_s: float | None = None
     m = np.asarray([np.nan if v is None else v for v in ctl["tilt_measured_deg"]], float)
     logged = np.asarray(ctl["speed_ratio"], float)
     settings = tomllib.loads(entry.get("scenario_toml") or "").get("tilt_feedback") or {}
-    lo, hi = float(settings.get("min_ratio", 0.8)), float(settings.get("max_ratio", 1.2))
-    lo, hi = float(gains.get("min_ratio", lo)), float(gains.get("max_ratio", hi))
+    c = {**settings, **gains}
+    lo, hi = float(c.get("min_ratio", 0.8)), float(c.get("max_ratio", 1.2))
     w = (t >= (-np.inf if from_s is None else from_s - 1e-9)) & \
         (t <= (np.inf if to_s is None else to_s + 1e-9))
     own = replay(t, m, settings)

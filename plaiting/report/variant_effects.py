@@ -191,16 +191,14 @@ def paired(var: dict[int, dict], base: dict[int, dict], stat: str,
         var_d.append(se[0] ** 2 + se[1] ** 2 if ok else None)
         dof.append(nd[0] + nd[1] if ok else None)
     p = pooled_effect(d, var_d, dof)
-    out["pooled"] = p
-    if out["basis"] is not None:
-        pass  # the among-runs figure is reported; the pooled one stays in "pooled"
-    elif p["ci_low"] is not None:
+    out["pooled"] = p  # kept beside an among-runs figure; reported where there is none
+    if out["basis"] is None and p["ci_low"] is not None:
         out.update(mean=p["mean"], ci_low=p["ci_low"], ci_high=p["ci_high"], basis="time noise",
                    noise="seeds" if (p["tau"] or 0) > 0 else
                    "time (one seed)" if p["n"] == 1 else f"time, {p['n']} seeds")
         out["verdict"] = verdict_of(out["ci_low"], out["ci_high"], RESOLVE[stat])
         out["seeds_needed"] = seeds_for(p["se_per_seed"], RESOLVE[stat], len(seeds))
-    else:
+    elif out["basis"] is None:
         out["mean"] = p["mean"] if p["mean"] is not None else float(np.mean(d))
     if len(seeds) >= 2:
         c = mean_ci(d)
@@ -231,25 +229,11 @@ def _runs_needed(among: dict, half_width: float) -> int | None:
 
 def shared_trajectory(settings: list[dict], block_s: float = BLOCK_S) -> dict | None:
     """Whether the runs share a trajectory over the window, and the runs' mean tilt with it
-    (:func:`plaiting.analysis.shared_trajectory.decompose` and ``ensemble_mean`` over every
-    run's tilt series on the frames all of them have); None for fewer than 2 runs."""
-    from plaiting.analysis.shared_trajectory import (
-        common_clock,
-        decompose,
-        ensemble_mean,
-        spread_by_block,
-    )
+    (:func:`plaiting.analysis.shared_trajectory.over_runs` of every run's tilt series)."""
+    from plaiting.analysis.shared_trajectory import over_runs
 
-    series = [(r["tilt_series"]["t_s"], r["tilt_series"]["deg"])
-              for s in settings for r in s["per_seed"]]
-    if len(series) < 2:
-        return None
-    t, X = common_clock(series)
-    if t.size < 2:
-        return None
-    return {"n_runs": len(series), "from_s": float(t[0]), "to_s": float(t[-1]),
-            "decompose": decompose(t, X, block_s), "ensemble": ensemble_mean(t, X, block_s),
-            "spread": spread_by_block(t, X, block_s)}
+    return over_runs([(r["tilt_series"]["t_s"], r["tilt_series"]["deg"])
+                      for s in settings for r in s["per_seed"]], block_s)
 
 
 def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | None = None,
@@ -300,8 +284,7 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
                               for st in (*STATS, "v_over_u", "bend_inner_share")}}
         if i != baseline:
             row["against_baseline"] = {
-                st: paired(p["runs"], base["runs"], st,
-                           _with_dof(among[st]["effects"].get(i), among[st]["dof"]))
+                st: paired(p["runs"], base["runs"], st, among[st]["effects"].get(i))
                 for st in STATS}
         settings.append(row)
     walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
@@ -315,10 +298,6 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
             "progress": {"planned": len(runs), "done": len(runs) - left, "left": left,
                          "median_wall_s_per_run": med,
                          "wall_h_left": med * left / 3600.0 if med is not None else None}}
-
-
-def _with_dof(effect: dict | None, dof: int | None) -> dict | None:
-    return None if effect is None else {**effect, "dof": dof}
 
 
 def main(argv=None) -> int:

@@ -75,4 +75,4 @@ def make_controller(section, base_speed_m_per_s: float, seed: int) -> TiltContro
                   section.max_ratio)
     return TiltController(law, base_speed_m_per_s, section.sample_period_s, section.noise_deg,
                           section.setpoint_deg, np.random.default_rng([seed, 2]),
-                          average_s=getattr(section, "average_s", 0.0))
+                          average_s=section.average_s)
