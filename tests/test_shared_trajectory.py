@@ -147,6 +147,63 @@ def test_among_runs_by_hand():
     assert among_runs([("v", 1, 1.0), ("v", 2, 2.0)], "b")["effects"]["v"]["mean"] is None
 
 
+def _two_way_draws(rng, sds: dict, n_seeds: int, n_draws: int, seed_sd: float = 1.0):
+    """among_runs over settings x seeds with a seed effect and each setting's own sd."""
+    for _ in range(n_draws):
+        se = rng.normal(0.0, seed_sd, n_seeds)
+        yield among_runs([(k, s, se[s] + rng.normal(0.0, sd)) for k, sd in sds.items()
+                          for s in range(n_seeds)], "b")
+
+
+def test_noise_by_setting_is_unbiased_and_its_test_conservative_under_one_noise():
+    """Five settings x 4 seeds, one noise (sd 1) and seed effects: each setting's s2 averages
+    to 1 within 5 % over 2 000 draws, the dof shares add up to the fit's dof, and the
+    equal-noise test alarms at most at its 5 % level (measured ~1 %: conservative, because
+    the seed term correlates a seed's residuals)."""
+    rng = np.random.default_rng(21)
+    sds = {k: 1.0 for k in ("b", "s1", "s2", "s3", "s4")}
+    s2 = {k: [] for k in sds}
+    alarms = []
+    for res in _two_way_draws(rng, sds, 4, 2000):
+        assert math.isclose(sum(b["dof"] for b in res["by_setting"].values()), res["dof"])
+        for k in sds:
+            s2[k].append(res["by_setting"][k]["s2"])
+        alarms.append(res["equal_noise_p"] < 0.05)
+    for k, v in s2.items():
+        assert abs(np.mean(v) - 1.0) < 0.05, (k, np.mean(v))
+    assert np.mean(alarms) <= 0.05
+
+
+def test_noise_by_setting_finds_a_noisier_setting_with_enough_seeds():
+    """One setting 3x noisier: at 8 seeds the test sees it in ~half the draws (measured 0.48),
+    at 4 seeds hardly ever (0.06): the sweep's first seeds cannot check one noise, and the
+    per-setting s2 shows the noisy one (~5x the others' on average)."""
+    rng = np.random.default_rng(22)
+    sds = {"b": 1.0, "s1": 1.0, "s2": 1.0, "s3": 1.0, "s4": 3.0}
+    for n_seeds, lo, hi in ((8, 0.35, 0.62), (4, 0.0, 0.15)):
+        res = list(_two_way_draws(rng, sds, n_seeds, 1000))
+        power = np.mean([r["equal_noise_p"] < 0.05 for r in res])
+        assert lo < power < hi, (n_seeds, power)
+    ratio = np.mean([r["by_setting"]["s4"]["s2"] for r in res]) / \
+        np.mean([r["by_setting"]["b"]["s2"] for r in res])
+    assert ratio > 3.0
+
+
+def test_noise_by_setting_one_way_is_bartletts_test():
+    """Without a seed term each setting's s2 is its sample variance, and the test is
+    Bartlett's (scipy's, as an independent computation)."""
+    from scipy.stats import bartlett
+
+    b, v = [1.0, 2.0, 4.0], [1.0, 5.0, 0.0, 2.0]
+    res = among_runs([("b", i, x) for i, x in enumerate(b)] +
+                     [("v", i, x) for i, x in enumerate(v)], "b", by_seed=False)
+    assert math.isclose(res["by_setting"]["b"]["s2"], np.var(b, ddof=1))
+    assert math.isclose(res["by_setting"]["v"]["s2"], np.var(v, ddof=1))
+    ref = bartlett(np.array(b), np.array(v))
+    assert math.isclose(res["equal_noise_chi2"], ref.statistic)
+    assert math.isclose(res["equal_noise_p"], ref.pvalue)
+
+
 def test_spread_by_block_follows_forks_parting():
     """Runs identical at first whose own noise grows in: no spread in the first block, the
     spread of independent block means at the end."""

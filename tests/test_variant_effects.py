@@ -173,3 +173,24 @@ def test_runs_sharing_a_trajectory_take_their_noise_from_the_spread_among_runs(t
     e = sh["ensemble"]
     assert e["as_if_independent"]["ci_high"] - e["as_if_independent"]["ci_low"] < \
         0.5 * (e["ci_high"] - e["ci_low"])
+
+
+def test_each_settings_own_spread_is_reported_beside_the_common_noise(tmp_path):
+    """One setting's runs spread 8x more than the others' about setting + seed: its own
+    spread (sd, with its share of the dof) says so in the JSON and the markdown, while the
+    effects keep the one common noise they assume. The seed term hands part of the noisy
+    setting's scatter to the others' residuals (a seed's effect is the mean over its three
+    runs), so with three settings its s2 stands only a few times above theirs."""
+    s = {}
+    for seed in (1, 2, 3, 4):
+        for dwell, amp in ((0.0, 0.3), (0.2, 0.3), (0.4, 2.4)):
+            s[(dwell, seed)] = amp * _wiggle(100 * seed + int(10 * dwell))
+    res = variant_effects(_ledger(tmp_path / "led", s, T))
+    by = res["among_runs_noise"]["abs_mean_deg"]["by_setting"]
+    assert set(by) == {0, 1, 2}
+    assert sum(b["dof"] for b in by.values()) == pytest.approx(
+        res["among_runs_noise"]["abs_mean_deg"]["dof"])
+    assert by[2]["s2"] > 2.5 * max(by[0]["s2"], by[1]["s2"])
+    from plaiting.report.variant_tables import markdown
+
+    assert "own spread about setting + seed (mean |tilt|" in markdown(res)

@@ -197,7 +197,9 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
     of freedom (a two-way analysis of variance without interaction: with a seed term a
     difference pairs by seed where the design allows and drops anything a seed adds to every
     setting alike). Returns ``s2``, ``dof`` (None when 0), ``seed_f`` and ``seed_p`` (F of
-    the seed term: do the seeds themselves differ beyond the noise), and ``effects``:
+    the seed term: do the seeds themselves differ beyond the noise), ``by_setting`` and
+    ``equal_noise_p`` (:func:`noise_by_setting`: does one noise fit every setting, which the
+    intervals assume), and ``effects``:
     {setting: {"mean", "se", "ci_low", "ci_high", "n", "n_baseline", "dof"}}, mean = mu_setting -
     mu_baseline, se from s2 (X'X)^-1, a t interval on ``dof``. None where the baseline has
     no run or the setting is not connected to it.
@@ -208,7 +210,8 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
             if v is not None and math.isfinite(float(v))]
     settings = list(dict.fromkeys(k for k, _, _ in rows))
     seeds = list(dict.fromkeys(sd for _, sd, _ in rows)) if by_seed else []
-    out = {"s2": None, "dof": None, "seed_f": None, "seed_p": None, "effects": {}}
+    out = {"s2": None, "dof": None, "seed_f": None, "seed_p": None, "by_setting": {},
+           "equal_noise_chi2": None, "equal_noise_p": None, "effects": {}}
     if not rows:
         return out
     y = np.array([v for _, _, v in rows])
@@ -235,6 +238,7 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
         if df_seed > 0:
             out["seed_f"] = (ss0 - ss) / df_seed / s2
             out["seed_p"] = float(f_dist.sf(out["seed_f"], df_seed, dof))
+    out.update(noise_by_setting([k for k, _, _ in rows], y - X @ beta, X))
     cov = np.linalg.pinv(X.T @ X)
     n_of = {k: sum(1 for kk, _, _ in rows if kk == k) for k in settings}
     for j, k in enumerate(settings):
@@ -256,5 +260,45 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
     return out
 
 
+def noise_by_setting(labels: list, resid: np.ndarray, X: np.ndarray,
+                     min_dof: float = 0.5) -> dict:
+    """Each setting's own residual variance, and whether one noise fits them all.
+
+    labels: (N,) the setting of each row; resid: (N,) least-squares residuals; X: (N, p) the
+    design. A setting's share of the degrees of freedom is the sum of ``1 - h_ii`` over its
+    rows (h the hat matrix's diagonal; the shares add up to N - rank), so ``s2_k =
+    sum(resid_k^2) / dof_k`` is unbiased under one common noise. Bartlett's test on those
+    (chi-squared on K - 1 dof, K the settings with ``dof_k >= min_dof``) gives
+    ``equal_noise_p``: small means a setting's runs spread more than the others', and the
+    common-noise intervals are then too narrow for it and too wide for the rest. The
+    residuals of one seed's runs are correlated through the seed term, so the test is
+    approximate (its false-alarm rate on simulated equal noise: tests/). Returns
+    ``by_setting`` {setting: {"s2", "dof"}}, ``equal_noise_chi2`` and ``equal_noise_p``
+    (None with fewer than two settings to compare).
+    """
+    from scipy.stats import chi2
+
+    h = np.einsum("ij,ji->i", X, np.linalg.pinv(X))  # the hat matrix's diagonal
+    by: dict = {}
+    for k, r, hi in zip(labels, resid, h, strict=True):
+        b = by.setdefault(k, {"ss": 0.0, "dof": 0.0})
+        b["ss"] += float(r) ** 2
+        b["dof"] += max(0.0, 1.0 - float(hi))
+    out = {"by_setting": {k: {"s2": b["ss"] / b["dof"] if b["dof"] >= min_dof else None,
+                              "dof": b["dof"]} for k, b in by.items()},
+           "equal_noise_chi2": None, "equal_noise_p": None}
+    use = [b for b in by.values() if b["dof"] >= min_dof and b["ss"] > 0.0]
+    if len(use) < 2:
+        return out
+    nu = np.array([b["dof"] for b in use])
+    s2 = np.array([b["ss"] for b in use]) / nu
+    sp = float((nu * s2).sum() / nu.sum())
+    stat = float(nu.sum() * math.log(sp) - (nu * np.log(s2)).sum())
+    c = 1.0 + (float((1.0 / nu).sum()) - 1.0 / float(nu.sum())) / (3.0 * (len(use) - 1))
+    out["equal_noise_chi2"] = stat / c
+    out["equal_noise_p"] = float(chi2.sf(stat / c, len(use) - 1))
+    return out
+
+
 __all__ = ["common_clock", "block_means", "spread_by_block", "decompose", "ensemble_mean",
-           "over_runs", "among_runs"]
+           "over_runs", "among_runs", "noise_by_setting"]

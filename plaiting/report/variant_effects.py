@@ -293,8 +293,9 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
             "shared_trajectory": shared_trajectory(settings), "among_min_dof": AMONG_MIN_DOF,
-            "among_runs_noise": {st: {k: among[st][k] for k in ("s2", "dof", "seed_f",
-                                                               "seed_p")} for st in STATS},
+            "among_runs_noise": {st: {k: among[st][k] for k in (
+                "s2", "dof", "seed_f", "seed_p", "by_setting", "equal_noise_chi2",
+                "equal_noise_p")} for st in STATS},
             "progress": {"planned": len(runs), "done": len(runs) - left, "left": left,
                          "median_wall_s_per_run": med,
                          "wall_h_left": med * left / 3600.0 if med is not None else None}}

@@ -5,6 +5,8 @@ as (headers, rows) for the sweep page."""
 
 from __future__ import annotations
 
+import math
+
 from plaiting.report.tilt_answer import _f
 
 
@@ -79,6 +81,7 @@ def shared_lines(res: dict) -> list[str]:
         out.append(f"Do the seeds themselves differ (mean tilt, beyond the settings)? F "
                    f"{sn['seed_f']:.2f} (p {sn['seed_p']:.2g}) on the among-runs noise "
                    f"({sn['dof']} dof).")
+    out += noise_lines(res)
     if e["mean"] is not None:
         lad = " / ".join(_f(v, "{:.2f}") for v in e["se_by_block_s"].values())
         ind = e["as_if_independent"] or {}
@@ -94,6 +97,28 @@ def shared_lines(res: dict) -> list[str]:
                        f"{t0:g}: {_f(m, '{:+.1f}')} / {_f(v, '{:.1f}')}"
                        for t0, m, v in zip(sp["t0_s"], sp["mean"], sp["sd_among"],
                                            strict=True)) + ".")
+    return out
+
+
+def noise_lines(res: dict) -> list[str]:
+    """A sentence per statistic: each setting's own spread about setting + seed, and whether
+    one noise fits them all (the among-runs intervals assume it)."""
+    out = []
+    labels = {s["index"]: s["label"] for s in res["settings"]}
+    for st, name, fmt in (("abs_mean_deg", "mean |tilt|", "{:.2f}°"),
+                          ("frac_beyond", "frames beyond 5°", "{:.3f}")):
+        sn = (res.get("among_runs_noise") or {}).get(st) or {}
+        by = sn.get("by_setting") or {}
+        if sn.get("equal_noise_p") is None:
+            continue
+        parts = "; ".join(
+            f"{labels.get(int(k), k)} {_f(math.sqrt(b['s2']), fmt)} ({b['dof']:.1f} dof)"
+            for k, b in by.items() if b.get("s2") is not None)
+        out.append(f"Each setting's own spread about setting + seed ({name}, sd): {parts}. "
+                   f"One noise for all (Bartlett): p {sn['equal_noise_p']:.2g}; the test is "
+                   "conservative and weak at a few seeds (it sees one setting 3x noisier "
+                   "about half the time at 8 seeds, hardly ever at 4), so read the spreads "
+                   "and the t over seeds beside the effects.")
     return out
 
 
