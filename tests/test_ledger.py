@@ -522,3 +522,33 @@ def test_a_task_never_deletes_a_run_another_process_is_writing(sweep):
     assert row["status"] == "failed" and f"process {holder.pid}" in row["error"]
     assert part.read_bytes() == b"another writer's frames" and not h5.exists()
     assert read_entry(led / f"{spec.name}.json")[0] is None
+
+
+def test_check_says_what_an_unfinished_runs_files_show(sweep, capsys):
+    """A run with no entry whose writer is alive and has checkpointed is listed as being
+    written and resumable from the checkpoint's simulated time; the closing line prices
+    what is left at the ledger's median wall time. Nothing is locked or written."""
+    import json as _json
+
+    from plaiting.cli import main
+    from plaiting.sim.checkpoint import MAGIC
+    from plaiting.sweep.progress import run_lengths
+
+    d, out, led, _ = sweep
+    spec = _planned(d).runs[1]
+    (led / f"{spec.name}.json").unlink()
+    run = out / f"{spec.name}.h5"
+    run.rename(str(run) + ".partial")
+    Path(str(run) + ".lock").write_text(f"{os.getpid()}\n")
+    Path(str(run) + ".ckpt").write_bytes(MAGIC + _json.dumps(
+        {"identity": {}, "progress": {"frames": 2}}).encode() + b"\n")
+    sim, frame = run_lengths(spec.scenario_toml)
+    before = _mtimes(out, led)
+    assert main(["sweep", str(d / "s.toml"), "-o", str(out), "--check"]) == 0
+    printed = capsys.readouterr().out
+    line = next(x for x in printed.splitlines() if spec.name in x)
+    assert line.split()[0] == "missing" and "no run file" not in line
+    assert f"being written (process {os.getpid()}), resumable from {2 * frame:g} of " \
+        f"{sim:g} s" in line
+    assert "1 run left (1 being written): ~" in printed and "median of" in printed
+    assert _mtimes(out, led) == before

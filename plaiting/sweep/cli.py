@@ -36,10 +36,14 @@ def cmd_sweep(args) -> int:
         print(f"{len(plan.runs)} runs validated")
         return 0
     if args.check:
-        from plaiting.sweep.ledger import check_lines
+        from plaiting.sweep.ledger import check_lines, read_ledger
+        from plaiting.sweep.progress import cost_left
 
-        led, verdicts = check_sweep(plan, args.output, args.ledger)
+        led, verdicts = check_sweep(plan, args.output, args.ledger, detail=True)
         print("\n".join(check_lines(verdicts, led)))
+        left = [v for v in verdicts if v.state in ("missing", "stale", "differs")]
+        print(cost_left(len(left), sum("being written (" in v.why for v in left),
+                        read_ledger(led)[1] if led.is_dir() else {}))
         return 0
     progress = not args.quiet and sys.stderr.isatty()
     res = run_sweep(plan, args.output, workers=args.workers, scheduler=args.scheduler,

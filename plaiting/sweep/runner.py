@@ -354,17 +354,31 @@ def _with_digests(plan: SweepPlan) -> SweepPlan:
     return replace(plan, runs=runs)
 
 
-def check_sweep(plan: SweepPlan, out_dir: str | Path, ledger: str | Path | None = None):
+def check_sweep(plan: SweepPlan, out_dir: str | Path, ledger: str | Path | None = None,
+                detail: bool = False):
     """(ledger folder, verdicts): what the ledger and the sweep folder hold for each run of
     ``plan`` against this code (see :func:`plaiting.sweep.ledger.classify`); runs nothing
-    and writes nothing."""
+    and writes nothing. ``detail``: a missing run's phrase also says what its files in the
+    sweep folder show (being written, resumable from, :func:`plaiting.sweep.progress.in_flight`)."""
+    import dataclasses
+
     from plaiting.sweep.fingerprint import current_fingerprint
     from plaiting.sweep.ledger import classify
+    from plaiting.sweep.progress import in_flight
 
     d = check_out_dir(out_dir)
     led = ledger_dir(plan, d, ledger)
     plan = _with_digests(plan)
-    return led, classify(plan, led, d if d.is_dir() else None, current_fingerprint())
+    verdicts = classify(plan, led, d if d.is_dir() else None, current_fingerprint())
+    if detail and d.is_dir():
+        specs = {r.name: r for r in plan.runs}
+        for i, v in enumerate(verdicts):
+            more = in_flight(d, specs[v.name], resumable) if v.state == "missing" else None
+            if more:
+                # "no run file" names the finished file; the phrase says what is there
+                why = v.why.replace("; no run file", "")
+                verdicts[i] = dataclasses.replace(v, why=f"{why}; {more}")
+    return led, verdicts
 
 
 def _refuse_changed(verdicts, led: Path) -> None:
