@@ -47,13 +47,21 @@ def test_capstan_at_the_plant_regime_solver(mu, wrap):
     assert r["details"]["rel_error_sem"] <= 0.01, r
 
 
-@pytest.mark.physics
-def test_default_is_a_steady_level_held_bed(tmp_path):
-    from plaiting.cli import analyse_file, main
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    """The default scenario run once (4 s from the shipped state, frames every 0.5 s)."""
+    from plaiting.cli import main
 
-    out = tmp_path / "d.h5"
+    out = tmp_path_factory.mktemp("default") / "d.h5"
     assert main(["run", DEFAULT, "-o", str(out), "--quiet"]) == 0
-    m = analyse_file(str(out))
+    return out
+
+
+@pytest.mark.physics
+def test_default_is_a_steady_level_held_bed(default_run):
+    from plaiting.cli import analyse_file
+
+    m = analyse_file(str(default_run))
     assert m["mass_balance"]["lost_m"] == 0 and m["mass_balance"]["escaped_segments"] == 0
     assert m["bed_tilt"]["fraction_of_steady_frames"] >= 0.8, m["bed_tilt"]
     s = m["stability"]
@@ -113,3 +121,21 @@ def test_the_shipped_compressible_state_fits_its_scenario_and_runs():
     assert len(t) == head["segments"] or len(t) > 7000
     assert np.mean(t) < 0.8 * tow.thickness_m and np.min(t) >= tow.web_min_thickness_m - 1e-12
     sim.close()
+
+
+@pytest.mark.physics
+def test_the_bed_budget_of_the_default_closes_on_the_puller(default_run):
+    """The bed's budget by half over the default's 4 s (plaiting.analysis.bed_budget):
+    - the accounting is exact (every interval's count change is rise - lift -+ transfer);
+    - the total lift agrees with the tow the puller took, an independent count, within
+      10 % (4 s windows of the steady box's 60 s forks spread 0.93-1.06);
+    - the bend delivers less than half to the inner half: between 0.30 and 0.47 (4 s
+      windows of those forks: 0.32-0.45; their 30 s windows 0.385-0.396, beside a rigidly
+      turning plug's 0.361 and a uniform plug's 0.5). Swapped halves would give ~0.6."""
+    from plaiting.report.bed_budget import run_budget
+
+    b = run_budget(str(default_run))
+    assert b["budget"]["closure_m_per_s"] == 0.0
+    assert b["budget"]["n_intervals"] >= 6
+    assert b["lift_m_per_s"] == pytest.approx(b["pulled_m_per_s"], rel=0.10), b
+    assert 0.30 < b["rise_inner_share"] < 0.47, b["rise_inner_share"]

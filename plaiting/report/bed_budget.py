@@ -1,0 +1,253 @@
+"""Where the outlet bed's tow comes from and goes, by half, over runs: the bed budget.
+
+    python -m plaiting.report.bed_budget RUN.h5[@T0:T1] [RUN2.h5 ...] [--from S] [--to S]
+        [--section M] [--json]
+
+Per run (:func:`plaiting.analysis.bed_budget.bed_budget` over the window's frames): the
+inner half's share of what the bend delivers (the rise through the section) and of what the
+nip lifts, beside the share a rigidly turning plug would deliver; the tow crossing the
+mid-line inside the bed (inner to outer, m/s); the total lift against the tow the puller
+took over the same window (an independent count: they agree when the bed's zones are
+right); the mass-surface tilt; and the crossing's frame-by-frame link to the tilt. Over the
+runs: each figure's mean and spread, and the link pooled on Fisher's z.
+
+Runs forked from one state share part of their course over a window (docs/states.md), so
+the t interval over runs is "as if independent" and leans narrow; each run's block SE is
+beside it. Run files are read, never written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from plaiting.analysis.bed_budget import TERMS, bed_budget
+from plaiting.analysis.tilt_companions import pooled_correlation
+from plaiting.analysis.tilt_stats import block_mean_se, mean_ci
+from plaiting.jsonsafe import json_safe
+from plaiting.report.tilt_answer import _f
+from plaiting.scenario import stored_tables
+
+SUMMARY = ("rise_inner_share", "lift_inner_share", "transfer_m_per_s", "crossing_fraction",
+           "lift_m_per_s", "pulled_m_per_s", "tilt_deg")
+
+
+def _frames(f, lo: float, hi: float):
+    fr = f["frames"]
+    t, start, count = fr["time_s"][:], fr["start"][:], fr["count"][:]
+    for k in np.nonzero((t >= lo - 1e-9) & (t <= hi + 1e-9))[0]:
+        s, c = int(start[k]), int(count[k])
+        yield (float(t[k]), fr["seg_id"][s: s + c].astype(np.int64),
+               fr["position_m"][s: s + c].astype(np.float64),
+               fr["angle_rad"][s: s + c].astype(np.float64))
+
+
+def _pulled_rate(f, lo: float, hi: float) -> float | None:
+    """Tow the puller took per second over [lo, hi] (its logged ``pulled_m``), m/s."""
+    t, p = f["series/time_s"][:], f["series/pulled_m"][:]
+    n = min(len(t), len(p))
+    m = (t[:n] >= lo) & (t[:n] <= hi)
+    if m.sum() < 2:
+        return None
+    tt, pp = t[:n][m], p[:n][m]
+    return float((pp[-1] - pp[0]) / (tt[-1] - tt[0]))
+
+
+def run_budget(path: str, t_from: float | None = None, t_to: float | None = None,
+               section_m: float = 0.0) -> dict:
+    """The budget of one run file over its frames in [t_from, t_to] (default: from the
+    fill's end to the last frame) with its summary figures (:data:`SUMMARY`) and the run's
+    name, seed and emitter settings; ``from_s``/``to_s`` are the first and last frame used.
+    InputError when the window holds fewer than two frames."""
+    from dem.io.reader import open_run
+    from plaiting.analysis.common import TowShape
+    from plaiting.analysis.process import fill_end_s
+    from plaiting.errors import InputError
+    from plaiting.geometry import JBoxGeometry
+
+    with open_run(path) as f:
+        t = f["frames/time_s"][:]
+        fill = fill_end_s(f, f["tow/pulled_time_s"][:])
+        lo = t_from if t_from is not None else (fill if fill is not None else float(t[0]))
+        hi = t_to if t_to is not None else float(t[-1])
+        inside = t[(t >= lo - 1e-9) & (t <= hi + 1e-9)]
+        if len(inside) < 2:
+            raise InputError(f"the window {lo:g}-{hi:g} s holds {len(inside)} frame(s)",
+                             "--from/--to", f"give a window within the run's frames, "
+                             f"{t[0]:g}-{t[-1]:g} s")
+        lo, hi = float(inside[0]), float(inside[-1])  # the frames the budget spans
+        geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
+        tow = TowShape.from_attrs(f["tow"].attrs)
+        b = bed_budget(_frames(f, lo, hi), geom, tow, len(f["tow/laid_time_s"]), section_m)
+        pulled = _pulled_rate(f, lo, hi)
+        seed = int(f.attrs["seed"]) if "seed" in f.attrs else None
+        em = stored_tables(f.attrs).get("emitter", {})
+    m = b["mean"]
+    lift = [m[k]["mean"] for k in ("lift_inner", "lift_outer")]
+    tilt = block_mean_se(b["t_s"], b["tilt_deg"])
+    out = {"run": str(path), "seed": seed, "from_s": float(lo), "to_s": float(hi),
+            "emitter": {k: em.get(k) for k in ("period_s", "inner_dwell_fraction",
+                                                "modulation_amplitude_m")},
+            "budget": b, "rise_inner_share": b["rise_inner_share"]["share"],
+            "lift_inner_share": b["lift_inner_share"]["share"],
+            "transfer_m_per_s": m["transfer"]["mean"],
+            "lift_m_per_s": None if None in lift else float(sum(lift)),
+            "pulled_m_per_s": pulled,
+            "tilt_deg": float(np.mean(tilt["block_means"])) if tilt["block_means"] else None}
+    out["crossing_fraction"] = crossing_fraction(out)
+    return out
+
+
+def over_runs(budgets: list[dict]) -> dict:
+    """Each summary figure over the runs (:func:`~plaiting.analysis.tilt_stats.mean_ci`: as
+    if independent), its min and max, and the transfer-tilt link pooled on Fisher's z."""
+    out = {}
+    for k in SUMMARY:
+        v = [b[k] for b in budgets if b.get(k) is not None]
+        out[k] = {**mean_ci(v), "min": min(v) if v else None, "max": max(v) if v else None}
+    out["transfer_vs_tilt"] = pooled_correlation(
+        [b["budget"]["transfer_vs_tilt"] for b in budgets])
+    sl = [(b["budget"]["transfer_vs_tilt"]["slope"], b["budget"]["transfer_vs_tilt"]
+           ["slope_se"]) for b in budgets if b["budget"]["transfer_vs_tilt"]["slope_se"]]
+    if sl:
+        w = np.array([1.0 / s ** 2 for _, s in sl])
+        k = float(np.sum(w * np.array([x for x, _ in sl])) / np.sum(w))
+        out["transfer_slope"] = {"mean": k, "se": float(1.0 / math.sqrt(np.sum(w))),
+                                 "runs": len(sl)}
+    out["rigid_share"] = budgets[0]["budget"]["rigid_share"] if budgets else None
+    out["tilt_vs_crossing_over_runs"] = across_runs(budgets)
+    return out
+
+
+def crossing_fraction(b: dict) -> float | None:
+    """A run's crossing (inner to outer) as a fraction of its total lift."""
+    tr, lift = b.get("transfer_m_per_s"), b.get("lift_m_per_s")
+    return tr / lift if tr is not None and lift else None
+
+
+def across_runs(budgets: list[dict]) -> dict:
+    """Do the runs that carry more of their tow inward across the mid-line stand higher on
+    the inner side? The run means' tilt against their crossing fraction
+    (:func:`crossing_fraction`): Pearson r with its t test on n - 2 dof, and the slope
+    (degrees per unit fraction). Each run is one point: this is the drive's link (a run's
+    settled crossing and its tilt), where the frame-by-frame link is the bed's response
+    (``transfer_vs_tilt``). Forks of one state share part of their course, so the runs are
+    not fully independent and p leans small."""
+    from scipy import stats
+
+    pts = [(crossing_fraction(b), b["tilt_deg"]) for b in budgets]
+    pts = [(x, y) for x, y in pts if x is not None and y is not None]
+    out = {"n": len(pts), "r": None, "p": None, "slope_deg": None, "slope_se_deg": None}
+    if len(pts) < 3:
+        return out
+    x, y = np.array(pts).T
+    if np.std(x) == 0 or np.std(y) == 0:
+        return out
+    res = stats.linregress(x, y)
+    out.update(r=float(res.rvalue), p=float(res.pvalue), slope_deg=float(res.slope),
+               slope_se_deg=float(res.stderr))
+    return out
+
+
+def _share(b: dict, bb: dict, k: str) -> str:
+    return f"{_f(b[k], '{:.3f}')} ± {_f(bb[k]['se'], '{:.3f}')}"
+
+
+def markdown(budgets: list[dict]) -> str:
+    """The per-run table and the lines over runs."""
+    lines = ["| run | seed | window | rise: inner share | lift: inner share | transfer in→out "
+             "(m/s) | lift / pulled (m/s) | mass tilt | r(transfer, tilt) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for b in budgets:
+        bb, tv = b["budget"], b["budget"]["transfer_vs_tilt"]
+        tr = bb["mean"]["transfer"]
+        lines.append(
+            f"| {b['run']} | {b['seed']} | {b['from_s']:g}–{b['to_s']:g} s | "
+            f"{_share(b, bb, 'rise_inner_share')} | {_share(b, bb, 'lift_inner_share')} | "
+            f"{_f(tr['mean'], '{:+.4f}')} ± {_f(tr['se'], '{:.4f}')} | "
+            f"{_f(b['lift_m_per_s'], '{:.3f}')} / {_f(b['pulled_m_per_s'], '{:.3f}')} | "
+            f"{_f(b['tilt_deg'], '{:+.2f}')}° | {_f(tv['r'], '{:+.2f}')} "
+            f"({_f(tv['ci_low'], '{:+.2f}')} to {_f(tv['ci_high'], '{:+.2f}')}) |")
+    o = over_runs(budgets)
+    lines += ["", f"Over {len(budgets)} runs (mean, 95 % over runs as if independent; "
+              "min to max):"]
+    for k, name, fmt in (("rise_inner_share", "the bend's delivery, inner half's share",
+                          "{:.3f}"),
+                         ("lift_inner_share", "the nip's lift, inner half's share", "{:.3f}"),
+                         ("transfer_m_per_s", "crossing the mid-line, inner to outer (m/s)",
+                          "{:+.4f}"),
+                         ("tilt_deg", "mass tilt (°)", "{:+.2f}")):
+        s = o[k]
+        lines.append(f"- {name}: {_f(s.get('mean'), fmt)} ({_f(s.get('ci_low'), fmt)} to "
+                     f"{_f(s.get('ci_high'), fmt)}; {_f(s['min'], fmt)} to "
+                     f"{_f(s['max'], fmt)})")
+    if o["rigid_share"] is not None:
+        lines.append(f"- a plug turning rigidly about the bend's centre would deliver an "
+                     f"inner share of {o['rigid_share']:.3f}; a uniform one 0.500")
+    pc = o["transfer_vs_tilt"]
+    if pc["r"] is not None:
+        lines.append(f"- the crossing against the tilt, frame by frame, pooled: r "
+                     f"{pc['r']:+.2f} ({_f(pc['ci_low'])} to {_f(pc['ci_high'])}, {pc['runs']}"
+                     f" runs, N_eff {pc['n_eff']:.0f}, runs disagree p "
+                     f"{_f(pc['p_heterogeneity'], '{:.2g}')})")
+    ar = o["tilt_vs_crossing_over_runs"]
+    if ar["r"] is not None:
+        lines.append(f"- over runs, the run's mean tilt against its crossing as a fraction of "
+                     f"its lift: r {ar['r']:+.2f} (p {ar['p']:.2g}, {ar['n']} runs), "
+                     f"{ar['slope_deg'] / 100:+.2f} ± {ar['slope_se_deg'] / 100:.2f}° per "
+                     "point of the flux crossing inner to outer")
+    if "transfer_slope" in o:
+        s = o["transfer_slope"]
+        lines.append(f"- its slope: {s['mean'] * 1000:+.2f} ± {s['se'] * 1000:.2f} mm/s of "
+                     f"tow per degree (inverse-variance over {s['runs']} runs)")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plaiting.report.bed_budget",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", metavar="RUN.h5[@T0:T1]",
+                    help="complete run files, each over its own window RUN.h5@T0:T1 (s) or "
+                    "over --from/--to")
+    ap.add_argument("--from", dest="t_from", type=float, default=None,
+                    help="window start (s; default: the fill's end)")
+    ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
+    ap.add_argument("--section", type=float, default=0.0,
+                    help="the bed's bottom, m above the bend's end (default 0)")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    a = ap.parse_args(argv)
+    from dem.io.reader import RunFileError
+    from plaiting.errors import InputError
+    from plaiting.report.lever_check import parse_run_window
+
+    if a.section < 0:
+        print("error: --section: must be 0 or more (m above the bend's end)", file=sys.stderr)
+        return 2
+    budgets = []
+    for text in a.runs:
+        try:
+            path, t0, t1 = (parse_run_window(text, "RUN.h5@T0:T1") if "@" in text
+                            else (text, a.t_from, a.t_to))
+            budgets.append(run_budget(path, t0, t1, a.section))
+        except InputError as exc:
+            print(exc.line(), file=sys.stderr)
+            return 2
+        except RunFileError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    if a.json:
+        shown = [{**b, "budget": {k: v for k, v in b["budget"].items()
+                                  if not isinstance(v, np.ndarray)}} for b in budgets]
+        print(json.dumps(json_safe({"runs": shown, "over_runs": over_runs(budgets),
+                                    "terms": list(TERMS)}), indent=1))
+    else:
+        print(markdown(budgets))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
