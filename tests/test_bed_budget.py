@@ -181,3 +181,56 @@ def test_over_runs_relates_the_runs_tilt_to_their_crossing():
     assert a["n"] == 12 and a["r"] > 0.8
     assert abs(a["slope_deg"] - 20.0) < 3 * a["slope_se_deg"]
     assert across_runs(runs[:2])["r"] is None
+
+
+def test_a_ledger_entry_gives_the_budget_its_run_file_gives():
+    """An entry carries the budget's series as lists (NaN as null, through JSON); its
+    budget over a window is the same as the series' own, and the pulled tow is the mean
+    nip speed of the window's frames."""
+    import json
+
+    from plaiting.analysis.bed_budget import as_lists, budget_series, summarise
+    from plaiting.report.bed_budget import entry_budget
+
+    frames, n = _lattice_frames({"inner": 1, "outer": 3}, 14)
+    ser = budget_series(frames, GEOM, TOW, n, surface=_flat)
+    t_fr = [f[0] for f in frames]
+    entry = json.loads(json.dumps({
+        "name": "r", "seed": 2, "params": {"emitter.period_s": 5.4},
+        "series": {"bed_budget": as_lists(ser),
+                   "frames": {"t_s": t_fr, "nip_speed_m_per_s": [None] + [0.8] * 13}}}))
+    b = entry_budget(entry, 1.0, 5.0)
+    ref = summarise(ser, 1.0 + 1e-6, 5.0)
+    assert b["budget"]["n_intervals"] == ref["n_intervals"] == 8
+    assert b["rise_inner_share"] == pytest.approx(0.25) == ref["rise_inner_share"]["share"]
+    assert b["lift_m_per_s"] == pytest.approx(0.8) and b["pulled_m_per_s"] == 0.8
+    assert (b["from_s"], b["to_s"]) == (1.0, 5.0) and b["emitter"]["period_s"] == 5.4
+    assert entry_budget({"series": {}}) is None
+
+
+def test_the_command_reads_a_ledger_and_says_what_it_lacks(tmp_path, capsys):
+    import json
+
+    from plaiting.analysis.bed_budget import as_lists, budget_series
+    from plaiting.report.bed_budget import main
+
+    frames, n = _lattice_frames({"inner": 1, "outer": 2}, 8)
+    ser = as_lists(budget_series(frames, GEOM, TOW, n, surface=_flat))
+    led = tmp_path / "led"
+    led.mkdir()
+    base = {"ledger_version": 1, "status": "complete", "seed": 1, "params": {}, "metrics": {},
+            "scenario_sha256": "x", "fingerprint": "f"}
+    (led / "a.json").write_text(json.dumps({**base, "name": "a", "series": {
+        "bed_budget": ser, "frames": {"t_s": [f[0] for f in frames]}}}))
+    (led / "b.json").write_text(json.dumps({**base, "name": "b", "series": {}}))
+    assert main(["--ledger", str(led), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["run"] for r in out["runs"]] == ["a"]
+    assert out["runs"][0]["rise_inner_share"] == pytest.approx(1 / 3)
+    assert out["notes"] == ["1 ledger entries carry no budget (made before it was recorded): "
+                            "give their run files"]
+    (led / "a.json").unlink()
+    assert main(["--ledger", str(led)]) == 2
+    assert "1 ledger entries carry no budget" in capsys.readouterr().err
+    assert main(["--ledger", str(tmp_path / "none")]) == 2
+    assert main(["--ledger", str(led), "--section", "0.02"]) == 2

@@ -123,6 +123,10 @@ def test_entry_holds_digest_seed_series_provenance(sweep):
         assert fr["pull_force_N"][1] == pytest.approx(float(np.mean(force[k0:k + 1])))
         assert len(e["series"]["bed_tilt"]["deg"]) == len(e["series"]["bed_tilt"]["t_s"])
         assert e["series"]["inner_gap"]["t_s"]
+        # the bed's budget by half, per interval between frames (empty where no bed)
+        bb = e["series"]["bed_budget"]
+        assert bb["closure_m_per_s"] == 0.0 and len(bb["t_s"]) <= len(frame_t) - 1
+        assert all(len(bb[k]) == len(bb["t_s"]) for k in ("rise_inner", "transfer"))
     rows = read_summary(out)
     assert all(r["source"] == "ran" and r["fingerprint"] == current_fingerprint() for r in rows)
 

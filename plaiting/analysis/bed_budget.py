@@ -131,29 +131,19 @@ def mass_surface_line(position: np.ndarray, angle: np.ndarray, geom: JBoxGeometr
     return mt["slope"], mt["intercept_m"], mt["deg"]
 
 
-def bed_budget(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
-               section_m: float = 0.0, block_s: float = 5.0, surface=mass_surface_line
-               ) -> dict:
-    """The bed's budget over consecutive frames.
+def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
+                  section_m: float = 0.0, surface=mass_surface_line) -> dict:
+    """The budget's per-interval series over consecutive frames.
 
     frames: iterable of (t_s, seg_id (n,), position (n, 2) m, angle (n,) rad) in time order;
     n_segments: S, the run's segment count (ids < S); ``surface(position, angle, geom, tow)``
     gives a frame's surface line as (slope, intercept m, tilt deg), by default
     :func:`mass_surface_line`. An interval whose either frame has no bed surface is
-    skipped. Returns:
-
-    - ``t_s`` (K,), the intervals' end times; each of :data:`TERMS` as (K,) metres of tow per
-      second; ``dn_inner``, ``dn_outer`` (K,) m/s, the halves' count changes; ``tilt_deg``
-      (K,), the mass-surface tilt, mean of the interval's two frames;
-    - ``mean``: per term (and ``dn_*``), the mean of its block means, its SE and 95 %
-      interval (:func:`~.tilt_stats.block_mean_se`);
-    - ``rise_inner_share``, ``lift_inner_share``: the inner half's share of the rise and of
-      the lift, with block SEs; ``rigid_share`` and 0.5 to set beside them;
-    - ``transfer_vs_tilt``: the frame-by-frame correlation of the transfer with the tilt
-      (with Bretherton's N_eff) and the least-squares slope (m/s per degree) with its SE
-      on N_eff;
-    - ``closure_m_per_s``: the largest |dN - (rise - lift -+ transfer)| of any interval
-      (zero: the accounting is exact).
+    skipped. Returns ``t_s`` (K,), the intervals' end times; each of :data:`TERMS` as (K,)
+    metres of tow per second; ``dn_inner``, ``dn_outer`` (K,) m/s, the halves' count changes;
+    ``tilt_deg`` (K,), the mass-surface tilt, mean of the interval's two frames; and
+    ``closure_m_per_s``, the largest |dN - (rise - lift -+ transfer)| of any interval (zero:
+    the accounting is exact), ``section_m`` and ``rigid_share``.
     """
     L = tow.segment_length_m
     prev = None
@@ -177,16 +167,76 @@ def bed_budget(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
                          dn_o * L / dt, 0.5 * (prev[3] + deg)))
         prev = (float(t), z, ok, deg)
     R = np.array(rows, dtype=float).reshape(-1, 9)
-    out = {"t_s": R[:, 0], **{k: R[:, 1 + j] for j, k in enumerate(TERMS)},
-           "dn_inner": R[:, 6], "dn_outer": R[:, 7], "tilt_deg": R[:, 8],
-           "section_m": float(section_m), "n_intervals": int(len(R)),
-           "closure_m_per_s": worst * L, "rigid_share": rigid_share(geom.a, geom.b)}
-    out["mean"] = {k: _block_mean(R[:, 0], out[k], block_s)
+    return {"t_s": R[:, 0], **{k: R[:, 1 + j] for j, k in enumerate(TERMS)},
+            "dn_inner": R[:, 6], "dn_outer": R[:, 7], "tilt_deg": R[:, 8],
+            "section_m": float(section_m), "closure_m_per_s": worst * L,
+            "rigid_share": rigid_share(geom.a, geom.b)}
+
+
+SERIES = ("t_s", *TERMS, "dn_inner", "dn_outer", "tilt_deg")
+
+
+def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
+              block_s: float = 5.0) -> dict:
+    """The budget over the intervals ending in [lo, hi] of :func:`budget_series`' output
+    (or the same keys as lists, from a ledger entry). Returns the series cut to the window
+    (arrays) and:
+
+    - ``mean``: per term (and ``dn_*``), the mean of its block means, its SE and 95 %
+      interval (:func:`~.tilt_stats.block_mean_se`);
+    - ``rise_inner_share``, ``lift_inner_share``: the inner half's share of the rise and of
+      the lift, with block SEs; ``rigid_share`` and 0.5 to set beside them;
+    - ``transfer_vs_tilt``: the frame-by-frame correlation of the transfer with the tilt
+      (with Bretherton's N_eff) and the least-squares slope (m/s per degree) with its SE
+      on N_eff;
+    - ``n_intervals``, ``closure_m_per_s``, ``section_m``.
+    """
+    t = np.asarray(series["t_s"], float)
+    w = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+    out = {k: np.asarray(series[k], float)[w] for k in SERIES}
+    out.update({k: series.get(k) for k in ("section_m", "closure_m_per_s", "rigid_share")})
+    out["n_intervals"] = int(w.sum())
+    tt = out["t_s"]
+    out["mean"] = {k: _block_mean(tt, out[k], block_s)
                    for k in (*TERMS, "dn_inner", "dn_outer")}
-    out["rise_inner_share"] = _share(R[:, 0], out["rise_inner"], out["rise_outer"], block_s)
-    out["lift_inner_share"] = _share(R[:, 0], out["lift_inner"], out["lift_outer"], block_s)
+    out["rise_inner_share"] = _share(tt, out["rise_inner"], out["rise_outer"], block_s)
+    out["lift_inner_share"] = _share(tt, out["lift_inner"], out["lift_outer"], block_s)
     out["transfer_vs_tilt"] = transfer_vs_tilt(out["tilt_deg"], out["transfer"])
     return out
+
+
+def bed_budget(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
+               section_m: float = 0.0, block_s: float = 5.0, surface=mass_surface_line
+               ) -> dict:
+    """:func:`summarise` of :func:`budget_series` over all the frames given."""
+    return summarise(budget_series(frames, geom, tow, n_segments, section_m, surface),
+                     block_s=block_s)
+
+
+def as_lists(series: dict) -> dict:
+    """:func:`budget_series`' output as plain lists (NaN as None), for a ledger entry."""
+    from plaiting.jsonsafe import json_safe
+
+    return json_safe({k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                      for k, v in series.items()})
+
+
+def run_file_series(f, section_m: float = 0.0, lo: float = -math.inf,
+                    hi: float = math.inf) -> dict:
+    """:func:`budget_series` of an open run file's frames in [lo, hi]."""
+    geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
+    tow = TowShape.from_attrs(f["tow"].attrs)
+    fr = f["frames"]
+    t, start, count = fr["time_s"][:], fr["start"][:], fr["count"][:]
+
+    def frames():
+        for k in np.nonzero((t >= lo - 1e-9) & (t <= hi + 1e-9))[0]:
+            s, c = int(start[k]), int(count[k])
+            yield (float(t[k]), fr["seg_id"][s: s + c].astype(np.int64),
+                   fr["position_m"][s: s + c].astype(np.float64),
+                   fr["angle_rad"][s: s + c].astype(np.float64))
+
+    return budget_series(frames(), geom, tow, len(f["tow/laid_time_s"]), section_m)
 
 
 def transfer_vs_tilt(tilt_deg: np.ndarray, transfer: np.ndarray) -> dict:
@@ -208,6 +258,7 @@ def transfer_vs_tilt(tilt_deg: np.ndarray, transfer: np.ndarray) -> dict:
     return out
 
 
-__all__ = ["BELOW", "INNER", "OUTER", "ABOVE", "GONE", "ZONES", "TERMS", "rigid_share",
-           "zones", "transitions", "terms", "mass_surface_line", "bed_budget",
+__all__ = ["BELOW", "INNER", "OUTER", "ABOVE", "GONE", "ZONES", "TERMS", "SERIES",
+           "rigid_share", "zones", "transitions", "terms", "mass_surface_line",
+           "budget_series", "summarise", "bed_budget", "as_lists", "run_file_series",
            "transfer_vs_tilt"]

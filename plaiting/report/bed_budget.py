@@ -25,7 +25,7 @@ import sys
 
 import numpy as np
 
-from plaiting.analysis.bed_budget import TERMS, bed_budget
+from plaiting.analysis.bed_budget import TERMS, run_file_series, summarise
 from plaiting.analysis.tilt_companions import pooled_correlation
 from plaiting.analysis.tilt_stats import block_mean_se, mean_ci
 from plaiting.jsonsafe import json_safe
@@ -34,16 +34,6 @@ from plaiting.scenario import stored_tables
 
 SUMMARY = ("rise_inner_share", "lift_inner_share", "transfer_m_per_s", "crossing_fraction",
            "lift_m_per_s", "pulled_m_per_s", "tilt_deg")
-
-
-def _frames(f, lo: float, hi: float):
-    fr = f["frames"]
-    t, start, count = fr["time_s"][:], fr["start"][:], fr["count"][:]
-    for k in np.nonzero((t >= lo - 1e-9) & (t <= hi + 1e-9))[0]:
-        s, c = int(start[k]), int(count[k])
-        yield (float(t[k]), fr["seg_id"][s: s + c].astype(np.int64),
-               fr["position_m"][s: s + c].astype(np.float64),
-               fr["angle_rad"][s: s + c].astype(np.float64))
 
 
 def _pulled_rate(f, lo: float, hi: float) -> float | None:
@@ -64,40 +54,100 @@ def run_budget(path: str, t_from: float | None = None, t_to: float | None = None
     name, seed and emitter settings; ``from_s``/``to_s`` are the first and last frame used.
     InputError when the window holds fewer than two frames."""
     from dem.io.reader import open_run
-    from plaiting.analysis.common import TowShape
     from plaiting.analysis.process import fill_end_s
-    from plaiting.errors import InputError
-    from plaiting.geometry import JBoxGeometry
 
     with open_run(path) as f:
         t = f["frames/time_s"][:]
         fill = fill_end_s(f, f["tow/pulled_time_s"][:])
-        lo = t_from if t_from is not None else (fill if fill is not None else float(t[0]))
-        hi = t_to if t_to is not None else float(t[-1])
-        inside = t[(t >= lo - 1e-9) & (t <= hi + 1e-9)]
-        if len(inside) < 2:
-            raise InputError(f"the window {lo:g}-{hi:g} s holds {len(inside)} frame(s)",
-                             "--from/--to", f"give a window within the run's frames, "
-                             f"{t[0]:g}-{t[-1]:g} s")
-        lo, hi = float(inside[0]), float(inside[-1])  # the frames the budget spans
-        geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
-        tow = TowShape.from_attrs(f["tow"].attrs)
-        b = bed_budget(_frames(f, lo, hi), geom, tow, len(f["tow/laid_time_s"]), section_m)
+        lo, hi = _frames_window(t, t_from, t_to, fill)
+        ser = run_file_series(f, section_m, lo, hi)
         pulled = _pulled_rate(f, lo, hi)
         seed = int(f.attrs["seed"]) if "seed" in f.attrs else None
         em = stored_tables(f.attrs).get("emitter", {})
+    return _figures(str(path), seed, em, summarise(ser), lo, hi, pulled)
+
+
+def _frames_window(t: np.ndarray, t_from, t_to, fill) -> tuple[float, float]:
+    """The first and last frame time in the window (default: the fill's end to the end);
+    InputError when it holds fewer than two frames."""
+    from plaiting.errors import InputError
+
+    lo = t_from if t_from is not None else (fill if fill is not None else float(t[0]))
+    hi = t_to if t_to is not None else float(t[-1])
+    inside = t[(t >= lo - 1e-9) & (t <= hi + 1e-9)]
+    if len(inside) < 2:
+        raise InputError(f"the window {lo:g}-{hi:g} s holds {len(inside)} frame(s)",
+                         "--from/--to", f"give a window within the run's frames, "
+                         f"{t[0]:g}-{t[-1]:g} s")
+    return float(inside[0]), float(inside[-1])
+
+
+def entry_budget(entry: dict, t_from: float | None = None, t_to: float | None = None
+                 ) -> dict | None:
+    """The budget of a ledger entry (its ``series.bed_budget``, which entries carry from
+    this version on; None for an entry without it) over its intervals ending in
+    (t_from, t_to]; the tow pulled from the entry's per-frame nip speed."""
+    ser = (entry.get("series") or {}).get("bed_budget")
+    if not ser or not ser.get("t_s"):
+        return None
+    t = np.asarray(ser["t_s"], float)
+    lo = t_from if t_from is not None else float(t[0]) - 1.0
+    hi = t_to if t_to is not None else float(t[-1])
+    b = summarise(ser, lo + 1e-6, hi)  # intervals ending after lo: frames from lo on
+    fr = (entry.get("series") or {}).get("frames") or {}
+    tf = np.asarray(fr.get("t_s") or [], float)
+    nip = np.asarray([np.nan if v is None else v for v in fr.get("nip_speed_m_per_s") or []],
+                     float)
+    m = (tf > lo + 1e-6) & (tf <= hi + 1e-9)
+    pulled = float(np.nanmean(nip[m[:len(nip)]])) if len(nip) and m[:len(nip)].any() \
+        else None
+    em = {k.split(".", 1)[1]: v for k, v in (entry.get("params") or {}).items()
+          if k.startswith("emitter.")}
+    t_used = b["t_s"]
+    return _figures(entry.get("name", "?"), entry.get("seed"), em, b,
+                    float(t_used[0]) - float(np.median(np.diff(t))) if len(t_used) else lo,
+                    float(t_used[-1]) if len(t_used) else hi, pulled)
+
+
+def ledger_budgets(ledger: str, t_from: float | None, t_to: float | None
+                   ) -> tuple[list[dict], int]:
+    """(budgets of the ledger's complete entries that carry one, how many complete entries
+    do not); InputError when ``ledger`` is not a folder."""
+    from pathlib import Path
+
+    from plaiting.errors import InputError
+    from plaiting.sweep.ledger import read_ledger
+
+    if not Path(ledger).is_dir():
+        raise InputError(f"{ledger} is not a folder", "--ledger",
+                         "give a sweep's results ledger (results/<sweep>/)")
+    _, entries, _ = read_ledger(Path(ledger))
+    got, without = [], 0
+    for e in entries.values():
+        if e.get("status") != "complete":
+            continue
+        b = entry_budget(e, t_from, t_to)
+        if b is None:
+            without += 1
+        else:
+            got.append(b)
+    return got, without
+
+
+def _figures(run: str, seed, emitter: dict, b: dict, lo: float, hi: float,
+             pulled: float | None) -> dict:
     m = b["mean"]
     lift = [m[k]["mean"] for k in ("lift_inner", "lift_outer")]
     tilt = block_mean_se(b["t_s"], b["tilt_deg"])
-    out = {"run": str(path), "seed": seed, "from_s": float(lo), "to_s": float(hi),
-            "emitter": {k: em.get(k) for k in ("period_s", "inner_dwell_fraction",
-                                                "modulation_amplitude_m")},
-            "budget": b, "rise_inner_share": b["rise_inner_share"]["share"],
-            "lift_inner_share": b["lift_inner_share"]["share"],
-            "transfer_m_per_s": m["transfer"]["mean"],
-            "lift_m_per_s": None if None in lift else float(sum(lift)),
-            "pulled_m_per_s": pulled,
-            "tilt_deg": float(np.mean(tilt["block_means"])) if tilt["block_means"] else None}
+    out = {"run": run, "seed": seed, "from_s": float(lo), "to_s": float(hi),
+           "emitter": {k: emitter.get(k) for k in ("period_s", "inner_dwell_fraction",
+                                                    "modulation_amplitude_m")},
+           "budget": b, "rise_inner_share": b["rise_inner_share"]["share"],
+           "lift_inner_share": b["lift_inner_share"]["share"],
+           "transfer_m_per_s": m["transfer"]["mean"],
+           "lift_m_per_s": None if None in lift else float(sum(lift)),
+           "pulled_m_per_s": pulled,
+           "tilt_deg": float(np.mean(tilt["block_means"])) if tilt["block_means"] else None}
     out["crossing_fraction"] = crossing_fraction(out)
     return out
 
@@ -210,9 +260,11 @@ def markdown(budgets: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plaiting.report.bed_budget",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", metavar="RUN.h5[@T0:T1]",
+    ap.add_argument("runs", nargs="*", metavar="RUN.h5[@T0:T1]",
                     help="complete run files, each over its own window RUN.h5@T0:T1 (s) or "
                     "over --from/--to")
+    ap.add_argument("--ledger", default=None,
+                    help="also every entry of this results ledger that carries the budget")
     ap.add_argument("--from", dest="t_from", type=float, default=None,
                     help="window start (s; default: the fill's end)")
     ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
@@ -227,6 +279,14 @@ def main(argv=None) -> int:
     if a.section < 0:
         print("error: --section: must be 0 or more (m above the bend's end)", file=sys.stderr)
         return 2
+    if not a.runs and not a.ledger:
+        print("error: runs: give run files or --ledger DIR (a sweep's results ledger)",
+              file=sys.stderr)
+        return 2
+    if a.ledger and a.section != 0:
+        print("error: --section: a ledger entry holds the budget at the bend's end only; "
+              "give run files for another section", file=sys.stderr)
+        return 2
     budgets = []
     for text in a.runs:
         try:
@@ -239,13 +299,28 @@ def main(argv=None) -> int:
         except RunFileError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+    notes = []
+    if a.ledger:
+        try:
+            got, without = ledger_budgets(a.ledger, a.t_from, a.t_to)
+        except InputError as exc:
+            print(exc.line(), file=sys.stderr)
+            return 2
+        budgets += got
+        if without:
+            notes.append(f"{without} ledger entries carry no budget (made before it was "
+                         "recorded): give their run files")
+    if not budgets:
+        print("error: runs: nothing to report (no run file given and no ledger entry with "
+              f"a budget{'; ' + notes[0] if notes else ''})", file=sys.stderr)
+        return 2
     if a.json:
         shown = [{**b, "budget": {k: v for k, v in b["budget"].items()
                                   if not isinstance(v, np.ndarray)}} for b in budgets]
         print(json.dumps(json_safe({"runs": shown, "over_runs": over_runs(budgets),
-                                    "terms": list(TERMS)}), indent=1))
+                                    "terms": list(TERMS), "notes": notes}), indent=1))
     else:
-        print(markdown(budgets))
+        print("\n".join([markdown(budgets), *notes]))
     return 0
 
 

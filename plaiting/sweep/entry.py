@@ -27,7 +27,9 @@ survives the run file being deleted:
   ``nip_speed_m_per_s`` from the pulled length; at the frame: ``arm_x_m``, ``n_segments`` and,
   where the run file has the walls' load, ``<part>_normal_N`` and ``<part>_shear_N``),
   and the controllers' logs as the run file holds them (``level_control``: time, level, nip
-  speed; ``controller``: time, measured tilt, speed ratio) where the run had them.
+  speed; ``controller``: time, measured tilt, speed ratio) where the run had them, and
+  ``bed_budget`` (per interval between frames, from entries made by this version on: the
+  outlet bed's rise, lift and mid-line crossing by half, :mod:`plaiting.analysis.bed_budget`).
 
 :func:`entry_row` turns an entry into a row of the sweep's summary table.
 """
@@ -182,6 +184,7 @@ def build_entry(spec, run_path: str | Path, metrics: dict, analyses: list[str], 
 
     import h5py
 
+    from plaiting.analysis.bed_budget import as_lists, run_file_series
     from plaiting.provenance import git_commit, jbox_version
 
     p = Path(run_path)
@@ -195,6 +198,7 @@ def build_entry(spec, run_path: str | Path, metrics: dict, analyses: list[str], 
         kept, series = split_series(metrics)
         series["frames"] = frame_series(f)
         series.update(_tables(f))
+        series["bed_budget"] = as_lists(run_file_series(f))
         run = metrics.get("run") or {}
         entry = {
             "ledger_version": LEDGER_VERSION,
