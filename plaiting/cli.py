@@ -718,8 +718,13 @@ def _dispatch(args) -> int:
         _err(exc.line() + " (frames written so far are kept)")
         return 1
     except KeyboardInterrupt:
-        _err(f"error: interrupted (jbox {args.command}): no checkpoint yet, so it cannot be "
-             "resumed; run the command again")
+        if args.command == "sweep":  # its runs checkpoint on their own, and the ledger keeps
+            _err("error: interrupted (jbox sweep): its finished runs are in the ledger; run "
+                 "the same command again and each unfinished run goes on from its last "
+                 "checkpoint ('jbox sweep ... --check' lists them)")
+        else:
+            _err(f"error: interrupted (jbox {args.command}): no checkpoint yet, so it cannot "
+                 "be resumed; run the command again")
         return 130
 
 

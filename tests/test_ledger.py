@@ -556,3 +556,22 @@ def test_check_says_what_an_unfinished_runs_files_show(sweep, capsys):
         f"{sim:g} s" in line
     assert "1 run left (1 being written): ~" in printed and "median of" in printed
     assert _mtimes(out, led) == before
+
+
+def test_an_interrupted_sweep_says_it_goes_on_from_its_checkpoints(tmp_path, monkeypatch,
+                                                                   capsys):
+    """Ctrl-C in a sweep: one line, 130, saying the same command goes on (a sweep resumes
+    its runs from their checkpoints), not that nothing can be resumed."""
+    import plaiting.sweep.runner as runner
+    from plaiting.cli import main
+
+    _plan(tmp_path)
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_sweep", interrupted)
+    assert main(["sweep", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out")]) == 130
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("error: interrupted (jbox sweep)")
+    assert "last checkpoint" in err[0] and "cannot be resumed" not in err[0]
