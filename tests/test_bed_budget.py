@@ -77,6 +77,17 @@ def test_a_bed_of_known_flow_gives_its_rates_exactly():
     assert b["rise_inner_share"]["share"] == pytest.approx(1 / 3)
     assert b["lift_inner_share"]["share"] == pytest.approx(1 / 3)
     assert b["mean"]["rise_outer"]["mean"] == pytest.approx(0.4)
+    # across the duct, six bins: each bin's share is its columns' rows a frame
+    p = b["profile"]
+    xs = GEOM.a + 0.01 + 0.02 * np.arange(20)
+    k = np.where(xs < 0.4, 1, 2)
+    b_of = np.clip(np.searchsorted(p["edges_m"], xs, side="right") - 1, 0, 5)
+    want = np.bincount(b_of, weights=k, minlength=6) / k.sum()
+    np.testing.assert_allclose(p["rise_share"], want)
+    np.testing.assert_allclose(p["lift_share"], want)
+    np.testing.assert_allclose(p["lateral_flux_m_per_s"], 0.0, atol=1e-12)
+    assert len(p["edge_x_m"]) == 5 and p["edge_x_m"][2] == pytest.approx(0.4)
+    np.testing.assert_allclose(sum(p["rigid_share"]), 1.0)
 
 
 def test_moves_between_zones_are_netted_and_the_halves_balance():
@@ -97,6 +108,12 @@ def test_moves_between_zones_are_netted_and_the_halves_balance():
     assert b["rise_inner"][0] * DT / L == -1  # segment 3 sank under the section
     assert b["lift_inner"].sum() == 0.0 and b["closure_m_per_s"] == 0.0
     assert b["dn_inner"][0] * DT / L == -1 and b["dn_outer"][0] * DT / L == -2
+    # the profile's own balance gives the crossing at the mid-line (the middle of 5 edges),
+    # and nothing through the walls (the closure checks both)
+    rise, lift, dn = (np.asarray(b[k]) for k in ("rise_bins", "lift_bins", "dn_bins"))
+    flux = np.cumsum(rise - lift - dn, axis=1)
+    assert flux[0, 2] == -1 and (flux[:, -1] == 0).all()
+    assert b["profile"]["lateral_flux_m_per_s"][2] == pytest.approx(-L / DT / 2)  # mean of 2
 
 
 def test_zones_and_transitions():

@@ -131,8 +131,37 @@ def mass_surface_line(position: np.ndarray, angle: np.ndarray, geom: JBoxGeometr
     return mt["slope"], mt["intercept_m"], mt["deg"]
 
 
+def bin_codes(z: np.ndarray, x_m: np.ndarray, geom: JBoxGeometry, n_bins: int) -> np.ndarray:
+    """(n,) profile code of each segment of zone ``z`` (n,) at x (n,) m: the bed's segments by
+    bin across the duct (0 .. n_bins - 1, equal widths from the inner wall), BELOW as
+    n_bins, ABOVE as n_bins + 1, GONE as n_bins + 2."""
+    edges = np.linspace(geom.a, geom.b, n_bins + 1)
+    b = np.clip(np.searchsorted(edges, x_m, side="right") - 1, 0, n_bins - 1)
+    out = np.where(z == BELOW, n_bins, np.where(z == ABOVE, n_bins + 1, n_bins + 2))
+    bed = (z == INNER) | (z == OUTER)
+    out[bed] = b[bed]
+    return out.astype(np.int16)
+
+
+def profile_terms(c0: np.ndarray, c1: np.ndarray, n_bins: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rise, lift, dN) per bin (n_bins,) in segments, from the profile codes of one
+    interval's two frames (S,) (:func:`bin_codes`): rise and lift net as the halves' are.
+    The lateral flux across the edge after bin j (inner to outer) is then
+    ``cumsum(rise - lift - dN)[j]``: the bins' own balance, with none through the walls."""
+    n = n_bins + 3
+    T = np.bincount(c0.astype(np.int64) * n + c1, minlength=n * n).reshape(n, n)
+    below, above, gone = n_bins, n_bins + 1, n_bins + 2
+    j = np.arange(n_bins)
+    rise = T[below, j] - T[j, below]
+    lift = T[j, above] + T[j, gone] - T[above, j] - T[gone, j]
+    dn = T[:, j].sum(axis=0) - T[j, :].sum(axis=1)
+    return rise, lift, dn
+
+
 def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
-                  section_m: float = 0.0, surface=mass_surface_line) -> dict:
+                  section_m: float = 0.0, surface=mass_surface_line,
+                  n_bins: int = 6) -> dict:
     """The budget's per-interval series over consecutive frames.
 
     frames: iterable of (t_s, seg_id (n,), position (n, 2) m, angle (n,) rad) in time order;
@@ -142,38 +171,96 @@ def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
     skipped. Returns ``t_s`` (K,), the intervals' end times; each of :data:`TERMS` as (K,)
     metres of tow per second; ``dn_inner``, ``dn_outer`` (K,) m/s, the halves' count changes;
     ``tilt_deg`` (K,), the mass-surface tilt, mean of the interval's two frames; and
-    ``closure_m_per_s``, the largest |dN - (rise - lift -+ transfer)| of any interval (zero:
-    the accounting is exact), ``section_m`` and ``rigid_share``.
+    ``closure_m_per_s``, the largest miss of any interval of the accounting's identities
+    (zero: it is exact): each half's dN = rise - lift -+ transfer, no lateral flux through
+    the walls, and the profile's flux at the mid-line equal to the transfer counted
+    directly; ``section_m`` and ``rigid_share``.
+
+    The profile across the duct, in ``n_bins`` equal bins (even, so the mid-line is an
+    edge): ``rise_bins``, ``lift_bins``, ``dn_bins`` (K, n_bins) segment counts per interval,
+    ``dt_s`` (K,) the intervals' lengths, ``bin_edges_m`` (n_bins + 1,) and ``segment_length_m``
+    to turn counts into m/s (:func:`profile`).
     """
+    if n_bins < 2 or n_bins % 2:
+        raise ValueError(f"n_bins must be even and at least 2, not {n_bins}")
     L = tow.segment_length_m
     prev = None
     rows: list[tuple] = []
+    prof: list[np.ndarray] = []
     worst = 0.0
     for t, ids, pos, ang in frames:
         slope, intercept, deg = surface(pos, ang, geom, tow)
         z = np.full(n_segments, GONE, np.int8)
+        c = np.full(n_segments, n_bins + 2, np.int16)
         ok = math.isfinite(slope)
         if ok:
-            z[np.asarray(ids, np.int64)] = zones(pos, geom, slope, intercept, section_m)
+            ids = np.asarray(ids, np.int64)
+            z[ids] = zones(pos, geom, slope, intercept, section_m)
+            c[ids] = bin_codes(z[ids], pos[:, 0], geom, n_bins)
         if prev is not None and prev[2] and ok:
             T = transitions(prev[1], z)
             d = terms(T)
             dn_i = int((z == INNER).sum() - (prev[1] == INNER).sum())
             dn_o = int((z == OUTER).sum() - (prev[1] == OUTER).sum())
+            rise_b, lift_b, dn_b = profile_terms(prev[4], c, n_bins)
+            flux = np.cumsum(rise_b - lift_b - dn_b)
             worst = max(worst, abs(dn_i - (d["rise_inner"] - d["lift_inner"] - d["transfer"])),
-                        abs(dn_o - (d["rise_outer"] - d["lift_outer"] + d["transfer"])))
+                        abs(dn_o - (d["rise_outer"] - d["lift_outer"] + d["transfer"])),
+                        abs(int(flux[-1])), abs(int(flux[n_bins // 2 - 1]) - d["transfer"]))
             dt = float(t) - prev[0]
             rows.append((float(t), *(d[k] * L / dt for k in TERMS), dn_i * L / dt,
-                         dn_o * L / dt, 0.5 * (prev[3] + deg)))
-        prev = (float(t), z, ok, deg)
-    R = np.array(rows, dtype=float).reshape(-1, 9)
+                         dn_o * L / dt, 0.5 * (prev[3] + deg), dt))
+            prof.append(np.concatenate([rise_b, lift_b, dn_b]))
+        prev = (float(t), z, ok, deg, c)
+    R = np.array(rows, dtype=float).reshape(-1, 10)
+    P = np.array(prof, dtype=np.int64).reshape(-1, 3 * n_bins)
     return {"t_s": R[:, 0], **{k: R[:, 1 + j] for j, k in enumerate(TERMS)},
-            "dn_inner": R[:, 6], "dn_outer": R[:, 7], "tilt_deg": R[:, 8],
+            "dn_inner": R[:, 6], "dn_outer": R[:, 7], "tilt_deg": R[:, 8], "dt_s": R[:, 9],
+            "rise_bins": P[:, :n_bins], "lift_bins": P[:, n_bins: 2 * n_bins],
+            "dn_bins": P[:, 2 * n_bins:],
+            "bin_edges_m": np.linspace(geom.a, geom.b, n_bins + 1),
+            "segment_length_m": float(L),
             "section_m": float(section_m), "closure_m_per_s": worst * L,
             "rigid_share": rigid_share(geom.a, geom.b)}
 
 
+def rigid_profile(edges_m: np.ndarray) -> np.ndarray:
+    """Each bin's share of a rigidly turning plug's flux (speed proportional to the radius):
+    (r_j+1^2 - r_j^2) / (b^2 - a^2) over the bins' edges (n + 1,)."""
+    e = np.asarray(edges_m, float)
+    return (e[1:] ** 2 - e[:-1] ** 2) / (e[-1] ** 2 - e[0] ** 2)
+
+
+def profile(series: dict, block_s: float = 5.0) -> dict | None:
+    """The budget across the duct over a window's intervals (:func:`budget_series`' bin
+    counts, cut to the window): ``rise_share`` and ``lift_share`` per bin (n,), the share
+    of the window's rise and lift each bin took; ``rigid_share`` per bin; and
+    ``lateral_flux_m_per_s`` per internal edge (n - 1,), inner to outer, the mean over the
+    window's intervals with the SE of its 5 s block means (``lateral_flux_se``; None with
+    fewer than two whole blocks); ``edge_x_m`` the edges' positions. None
+    without bin counts (an entry made before they were recorded)."""
+    if "rise_bins" not in series or not len(series["t_s"]):
+        return None
+    rise, lift, dn = (np.asarray(series[k], float) for k in ("rise_bins", "lift_bins",
+                                                             "dn_bins"))
+    dt = np.asarray(series["dt_s"], float)[:, None]
+    L = float(series["segment_length_m"])
+    flux = np.cumsum(rise - lift - dn, axis=1)[:, :-1] * L / dt  # (K, n - 1) m/s
+    t = np.asarray(series["t_s"], float)
+    blocks = [_block_mean(t, flux[:, j], block_s) for j in range(flux.shape[1])]
+    edges = np.asarray(series["bin_edges_m"], float)
+    tot_r, tot_l = rise.sum(), lift.sum()
+    return {"edges_m": edges.tolist(),
+            "rise_share": (rise.sum(axis=0) / tot_r).tolist() if tot_r > 0 else None,
+            "lift_share": (lift.sum(axis=0) / tot_l).tolist() if tot_l > 0 else None,
+            "rigid_share": rigid_profile(edges).tolist(),
+            "edge_x_m": edges[1:-1].tolist(),
+            "lateral_flux_m_per_s": flux.mean(axis=0).tolist(),
+            "lateral_flux_se": [b["se"] for b in blocks]}
+
+
 SERIES = ("t_s", *TERMS, "dn_inner", "dn_outer", "tilt_deg")
+PROFILE_SERIES = ("t_s", "dt_s", "rise_bins", "lift_bins", "dn_bins")
 
 
 def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
@@ -189,12 +276,16 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
     - ``transfer_vs_tilt``: the frame-by-frame correlation of the transfer with the tilt
       (with Bretherton's N_eff) and the least-squares slope (m/s per degree) with its SE
       on N_eff;
+    - ``profile``: the budget across the duct (:func:`profile`; None without bin counts);
     - ``n_intervals``, ``closure_m_per_s``, ``section_m``.
     """
     t = np.asarray(series["t_s"], float)
     w = (t >= lo - 1e-9) & (t <= hi + 1e-9)
     out = {k: np.asarray(series[k], float)[w] for k in SERIES}
     out.update({k: series.get(k) for k in ("section_m", "closure_m_per_s", "rigid_share")})
+    cut = {k: np.asarray(series[k])[w] for k in PROFILE_SERIES if k in series}
+    out["profile"] = profile({**series, **cut}, block_s) if cut else None
+    out.update({k: v for k, v in cut.items() if k != "t_s"})
     out["n_intervals"] = int(w.sum())
     tt = out["t_s"]
     out["mean"] = {k: _block_mean(tt, out[k], block_s)
@@ -259,6 +350,7 @@ def transfer_vs_tilt(tilt_deg: np.ndarray, transfer: np.ndarray) -> dict:
 
 
 __all__ = ["BELOW", "INNER", "OUTER", "ABOVE", "GONE", "ZONES", "TERMS", "SERIES",
-           "rigid_share", "zones", "transitions", "terms", "mass_surface_line",
+           "PROFILE_SERIES", "rigid_share", "rigid_profile", "zones", "transitions", "terms",
+           "bin_codes", "profile_terms", "profile", "mass_surface_line",
            "budget_series", "summarise", "bed_budget", "as_lists", "run_file_series",
            "transfer_vs_tilt"]

@@ -170,6 +170,25 @@ def over_runs(budgets: list[dict]) -> dict:
                                  "runs": len(sl)}
     out["rigid_share"] = budgets[0]["budget"]["rigid_share"] if budgets else None
     out["tilt_vs_crossing_over_runs"] = across_runs(budgets)
+    out["profile"] = profile_over_runs(budgets)
+    return out
+
+
+def profile_over_runs(budgets: list[dict]) -> dict | None:
+    """The budget across the duct over the runs that have one on the same bins: per bin
+    the mean over runs of the rise and lift shares and per edge of the lateral flux, with
+    their sd among runs; the rigid plug's shares beside."""
+    ps = [b["budget"].get("profile") for b in budgets]
+    ps = [p for p in ps if p and p.get("rise_share") and p.get("lift_share")]
+    if not ps:
+        return None
+    ps = [p for p in ps if np.allclose(p["edges_m"], ps[0]["edges_m"])]
+    out = {"runs": len(ps), "edges_m": ps[0]["edges_m"], "rigid_share": ps[0]["rigid_share"],
+           "edge_x_m": ps[0]["edge_x_m"]}
+    for k in ("rise_share", "lift_share", "lateral_flux_m_per_s"):
+        v = np.array([p[k] for p in ps], float)
+        out[k] = v.mean(axis=0).tolist()
+        out[k + "_sd"] = v.std(axis=0, ddof=1).tolist() if len(ps) > 1 else None
     return out
 
 
@@ -250,6 +269,26 @@ def markdown(budgets: list[dict]) -> str:
                      f"its lift: r {ar['r']:+.2f} (p {ar['p']:.2g}, {ar['n']} runs), "
                      f"{ar['slope_deg'] / 100:+.2f} ± {ar['slope_se_deg'] / 100:.2f}° per "
                      "point of the flux crossing inner to outer")
+    pr = o["profile"]
+    if pr is not None:
+        e = np.asarray(pr["edges_m"])
+        sd = {k: pr.get(k + "_sd") or [None] * len(pr[k]) for k in
+              ("rise_share", "lift_share", "lateral_flux_m_per_s")}
+        lines += ["", f"Across the duct ({pr['runs']} runs; mean over runs ± sd among them; x "
+                  "from the inner wall; the lateral flux at each bin's outer edge, inner to "
+                  "outer):", "",
+                  "| bin (cm from the inner wall) | rise share | lift share | rigid plug | "
+                  "lateral flux at its outer edge (m/s) |", "|---|---|---|---|---|"]
+        for j in range(len(e) - 1):
+            fl = (f"{_f(pr['lateral_flux_m_per_s'][j], '{:+.4f}')} ± "
+                  f"{_f(sd['lateral_flux_m_per_s'][j], '{:.4f}')}"
+                  if j < len(e) - 2 else "0 (the wall)")
+            lines.append(
+                f"| {100 * (e[j] - e[0]):.1f}–{100 * (e[j + 1] - e[0]):.1f} | "
+                f"{_f(pr['rise_share'][j], '{:.3f}')} ± {_f(sd['rise_share'][j], '{:.3f}')} | "
+                f"{_f(pr['lift_share'][j], '{:.3f}')} ± {_f(sd['lift_share'][j], '{:.3f}')} | "
+                f"{pr['rigid_share'][j]:.3f} | {fl} |")
+        lines.append("")
     if "transfer_slope" in o:
         s = o["transfer_slope"]
         lines.append(f"- its slope: {s['mean'] * 1000:+.2f} ± {s['se'] * 1000:.2f} mm/s of "
