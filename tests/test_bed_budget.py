@@ -30,7 +30,7 @@ SURFACE = 0.1  # m: a flat bed surface
 
 
 def _flat(position, angle, geom, tow):
-    return 0.0, SURFACE, 0.0
+    return 0.0, SURFACE, 0.0, None
 
 
 def _lattice_frames(rows_per_frame: dict[str, int], n_frames: int):
@@ -251,3 +251,12 @@ def test_the_command_reads_a_ledger_and_says_what_it_lacks(tmp_path, capsys):
     assert "1 ledger entries carry no budget" in capsys.readouterr().err
     assert main(["--ledger", str(tmp_path / "none")]) == 2
     assert main(["--ledger", str(led), "--section", "0.02"]) == 2
+
+
+def test_the_bed_can_end_at_its_columns_rather_than_the_line():
+    """A dome: with the fitted line its crown is above the bed, with the columns' heights in
+    it; a column with no height is left out of the interpolation."""
+    pos = np.array([(0.4, 0.12), (0.25, 0.07)])
+    cols = (np.array([0.25, 0.4, 0.55, 0.58]), np.array([0.08, 0.13, 0.08, np.nan]))
+    assert zones(pos, GEOM, 0.0, SURFACE).tolist() == [ABOVE, INNER]
+    assert zones(pos, GEOM, 0.0, SURFACE, columns=cols).tolist() == [OUTER, INNER]

@@ -62,10 +62,11 @@ def rigid_share(a_m: float, b_m: float) -> float:
 
 
 def zones(position: np.ndarray, geom: JBoxGeometry, slope: float, intercept_m: float,
-          section_m: float = 0.0) -> np.ndarray:
+          section_m: float = 0.0, columns: tuple | None = None) -> np.ndarray:
     """(n,) zone (BELOW, INNER, OUTER or ABOVE) of each segment centre of position (n, 2) m,
-    for the surface line y = intercept + slope x; all BELOW or ABOVE when the line is not
-    finite (no bed: nothing is in it)."""
+    for the surface line y = intercept + slope x, or, given ``columns`` = (x (nx,), y (nx,))
+    m, the surface heights by column (linear between column centres, NaN columns left out);
+    all BELOW or ABOVE when the line is not finite (no bed: nothing is in it)."""
     x, y = position[:, 0], position[:, 1]
     out = np.full(len(position), BELOW, np.int8)
     reg = geom.region_of(position, **AS_BUILT)
@@ -74,7 +75,13 @@ def zones(position: np.ndarray, geom: JBoxGeometry, slope: float, intercept_m: f
     if not (math.isfinite(slope) and math.isfinite(intercept_m)):
         out[duct] = ABOVE
         return out
-    under = y <= intercept_m + slope * x
+    top = intercept_m + slope * x
+    if columns is not None:
+        cx, cy = (np.asarray(v, float) for v in columns)
+        ok = np.isfinite(cy)
+        if ok.sum() >= 2:
+            top = np.interp(x, cx[ok], cy[ok])
+    under = y <= top
     mid = 0.5 * (geom.a + geom.b)
     out[duct & under] = np.where(x[duct & under] < mid, INNER, OUTER)
     out[duct & ~under] = ABOVE
@@ -125,10 +132,23 @@ def _block_mean(t: np.ndarray, v: np.ndarray, block_s: float) -> dict:
 
 
 def mass_surface_line(position: np.ndarray, angle: np.ndarray, geom: JBoxGeometry,
-                      tow: TowShape) -> tuple[float, float, float]:
-    """(slope, intercept m, tilt deg) of the frame's mass-surface line (NaN: no bed)."""
+                      tow: TowShape) -> tuple[float, float, float, None]:
+    """(slope, intercept m, tilt deg, None) of the frame's mass-surface line (NaN: no bed):
+    the bed ends at the fitted line."""
     mt = mass_tilt_frame(position, angle, geom, tow)
-    return mt["slope"], mt["intercept_m"], mt["deg"]
+    return mt["slope"], mt["intercept_m"], mt["deg"], None
+
+
+def mass_surface_columns(position: np.ndarray, angle: np.ndarray, geom: JBoxGeometry,
+                         tow: TowShape) -> tuple[float, float, float, tuple]:
+    """As :func:`mass_surface_line`, with the mass surface's own column heights as the
+    bed's top ((x, y) of its columns): a dome's crown and flanks are then in the bed where
+    the line would cut them."""
+    mt = mass_tilt_frame(position, angle, geom, tow)
+    return mt["slope"], mt["intercept_m"], mt["deg"], (mt["surface_x_m"], mt["surface_y_m"])
+
+
+SURFACES = {"line": mass_surface_line, "columns": mass_surface_columns}
 
 
 def bin_codes(z: np.ndarray, x_m: np.ndarray, geom: JBoxGeometry, n_bins: int) -> np.ndarray:
@@ -166,11 +186,11 @@ def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
 
     frames: iterable of (t_s, seg_id (n,), position (n, 2) m, angle (n,) rad) in time order;
     n_segments: S, the run's segment count (ids < S); ``surface(position, angle, geom, tow)``
-    gives a frame's surface line as (slope, intercept m, tilt deg), by default
-    :func:`mass_surface_line`. An interval whose either frame has no bed surface is
-    skipped. Returns ``t_s`` (K,), the intervals' end times; each of :data:`TERMS` as (K,)
-    metres of tow per second; ``dn_inner``, ``dn_outer`` (K,) m/s, the halves' count changes;
-    ``tilt_deg`` (K,), the mass-surface tilt, mean of the interval's two frames; and
+    gives a frame's surface as (slope, intercept m, tilt deg, columns or None), by default
+    :func:`mass_surface_line` (:data:`SURFACES`). An interval whose either frame has no bed
+    surface is skipped. Returns ``t_s`` (K,), the intervals' end times; each of
+    :data:`TERMS` as (K,) metres of tow per second; ``dn_inner``, ``dn_outer`` (K,) m/s,
+    the halves' count changes; ``tilt_deg`` (K,), the mass-surface tilt, mean of the interval's two frames; and
     ``closure_m_per_s``, the largest miss of any interval of the accounting's identities
     (zero: it is exact): each half's dN = rise - lift -+ transfer, no lateral flux through
     the walls, and the profile's flux at the mid-line equal to the transfer counted
@@ -189,13 +209,13 @@ def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
     prof: list[np.ndarray] = []
     worst = 0.0
     for t, ids, pos, ang in frames:
-        slope, intercept, deg = surface(pos, ang, geom, tow)
+        slope, intercept, deg, cols = surface(pos, ang, geom, tow)
         z = np.full(n_segments, GONE, np.int8)
         c = np.full(n_segments, n_bins + 2, np.int16)
         ok = math.isfinite(slope)
         if ok:
             ids = np.asarray(ids, np.int64)
-            z[ids] = zones(pos, geom, slope, intercept, section_m)
+            z[ids] = zones(pos, geom, slope, intercept, section_m, cols)
             c[ids] = bin_codes(z[ids], pos[:, 0], geom, n_bins)
         if prev is not None and prev[2] and ok:
             T = transitions(prev[1], z)
@@ -313,8 +333,9 @@ def as_lists(series: dict) -> dict:
 
 
 def run_file_series(f, section_m: float = 0.0, lo: float = -math.inf,
-                    hi: float = math.inf) -> dict:
-    """:func:`budget_series` of an open run file's frames in [lo, hi]."""
+                    hi: float = math.inf, surface: str = "line") -> dict:
+    """:func:`budget_series` of an open run file's frames in [lo, hi]; ``surface``: a key of
+    :data:`SURFACES` (the bed's top: the fitted line, or the surface's own columns)."""
     geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
     tow = TowShape.from_attrs(f["tow"].attrs)
     fr = f["frames"]
@@ -327,7 +348,10 @@ def run_file_series(f, section_m: float = 0.0, lo: float = -math.inf,
                    fr["position_m"][s: s + c].astype(np.float64),
                    fr["angle_rad"][s: s + c].astype(np.float64))
 
-    return budget_series(frames(), geom, tow, len(f["tow/laid_time_s"]), section_m)
+    out = budget_series(frames(), geom, tow, len(f["tow/laid_time_s"]), section_m,
+                        SURFACES[surface])
+    out["surface"] = surface
+    return out
 
 
 def transfer_vs_tilt(tilt_deg: np.ndarray, transfer: np.ndarray) -> dict:
@@ -351,6 +375,7 @@ def transfer_vs_tilt(tilt_deg: np.ndarray, transfer: np.ndarray) -> dict:
 
 __all__ = ["BELOW", "INNER", "OUTER", "ABOVE", "GONE", "ZONES", "TERMS", "SERIES",
            "PROFILE_SERIES", "rigid_share", "rigid_profile", "zones", "transitions", "terms",
-           "bin_codes", "profile_terms", "profile", "mass_surface_line",
+           "bin_codes", "profile_terms", "profile", "mass_surface_line", "mass_surface_columns",
+           "SURFACES",
            "budget_series", "summarise", "bed_budget", "as_lists", "run_file_series",
            "transfer_vs_tilt"]

@@ -48,7 +48,7 @@ def _pulled_rate(f, lo: float, hi: float) -> float | None:
 
 
 def run_budget(path: str, t_from: float | None = None, t_to: float | None = None,
-               section_m: float = 0.0) -> dict:
+               section_m: float = 0.0, surface: str = "line") -> dict:
     """The budget of one run file over its frames in [t_from, t_to] (default: from the
     fill's end to the last frame) with its summary figures (:data:`SUMMARY`) and the run's
     name, seed and emitter settings; ``from_s``/``to_s`` are the first and last frame used.
@@ -60,7 +60,7 @@ def run_budget(path: str, t_from: float | None = None, t_to: float | None = None
         t = f["frames/time_s"][:]
         fill = fill_end_s(f, f["tow/pulled_time_s"][:])
         lo, hi = _frames_window(t, t_from, t_to, fill)
-        ser = run_file_series(f, section_m, lo, hi)
+        ser = run_file_series(f, section_m, lo, hi, surface)
         pulled = _pulled_rate(f, lo, hi)
         seed = int(f.attrs["seed"]) if "seed" in f.attrs else None
         em = stored_tables(f.attrs).get("emitter", {})
@@ -309,6 +309,9 @@ def main(argv=None) -> int:
     ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
     ap.add_argument("--section", type=float, default=0.0,
                     help="the bed's bottom, m above the bend's end (default 0)")
+    ap.add_argument("--surface", default="line", choices=("line", "columns"),
+                    help="the bed's top: the mass surface's fitted line (default) or its own "
+                    "column heights")
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
     from dem.io.reader import RunFileError
@@ -322,16 +325,16 @@ def main(argv=None) -> int:
         print("error: runs: give run files or --ledger DIR (a sweep's results ledger)",
               file=sys.stderr)
         return 2
-    if a.ledger and a.section != 0:
-        print("error: --section: a ledger entry holds the budget at the bend's end only; "
-              "give run files for another section", file=sys.stderr)
+    if a.ledger and (a.section != 0 or a.surface != "line"):
+        print("error: --section/--surface: a ledger entry holds the budget at the bend's end "
+              "under the fitted line only; give run files for another", file=sys.stderr)
         return 2
     budgets = []
     for text in a.runs:
         try:
             path, t0, t1 = (parse_run_window(text, "RUN.h5@T0:T1") if "@" in text
                             else (text, a.t_from, a.t_to))
-            budgets.append(run_budget(path, t0, t1, a.section))
+            budgets.append(run_budget(path, t0, t1, a.section, a.surface))
         except InputError as exc:
             print(exc.line(), file=sys.stderr)
             return 2
