@@ -188,18 +188,22 @@ def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
     n_segments: S, the run's segment count (ids < S); ``surface(position, angle, geom, tow)``
     gives a frame's surface as (slope, intercept m, tilt deg, columns or None), by default
     :func:`mass_surface_line` (:data:`SURFACES`). An interval whose either frame has no bed
-    surface is skipped. Returns ``t_s`` (K,), the intervals' end times; each of
-    :data:`TERMS` as (K,) metres of tow per second; ``dn_inner``, ``dn_outer`` (K,) m/s,
-    the halves' count changes; ``tilt_deg`` (K,), the mass-surface tilt, mean of the interval's two frames; and
-    ``closure_m_per_s``, the largest miss of any interval of the accounting's identities
-    (zero: it is exact): each half's dN = rise - lift -+ transfer, no lateral flux through
-    the walls, and the profile's flux at the mid-line equal to the transfer counted
-    directly; ``section_m`` and ``rigid_share``.
+    surface is skipped. Returns:
+
+    - ``t_s`` (K,), the intervals' end times, and ``dt_s`` (K,) their lengths;
+    - each of :data:`TERMS` as (K,) metres of tow per second, and ``dn_inner``,
+      ``dn_outer`` (K,) m/s, the halves' count changes;
+    - ``tilt_deg`` (K,), the mass-surface tilt, the mean of the interval's two frames;
+    - ``closure_m_per_s``: the largest miss of any interval of the accounting's identities
+      (zero: it is exact): each half's dN = rise - lift -+ transfer, no lateral flux
+      through the walls, the profile's flux at the mid-line equal to the transfer counted
+      directly;
+    - ``section_m`` and ``rigid_share``.
 
     The profile across the duct, in ``n_bins`` equal bins (even, so the mid-line is an
     edge): ``rise_bins``, ``lift_bins``, ``dn_bins`` (K, n_bins) segment counts per interval,
-    ``dt_s`` (K,) the intervals' lengths, ``bin_edges_m`` (n_bins + 1,) and ``segment_length_m``
-    to turn counts into m/s (:func:`profile`).
+    ``bin_edges_m`` (n_bins + 1,) and ``segment_length_m`` to turn counts into m/s
+    (:func:`profile`).
     """
     if n_bins < 2 or n_bins % 2:
         raise ValueError(f"n_bins must be even and at least 2, not {n_bins}")
