@@ -575,3 +575,41 @@ def test_an_interrupted_sweep_says_it_goes_on_from_its_checkpoints(tmp_path, mon
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and err[0].startswith("error: interrupted (jbox sweep)")
     assert "last checkpoint" in err[0] and "cannot be resumed" not in err[0]
+
+
+def test_backfill_adds_the_budget_from_the_entrys_own_run_file(sweep, capsys):
+    """Entries made before the budget was recorded get it from their run files, exactly as
+    a new entry computes it, with a provenance note; an entry whose run file is gone or
+    holds another run is left and named; the sweep's verdicts do not change."""
+    from plaiting.sweep.backfill import main as backfill_main
+
+    d, out, led, _ = sweep
+    plan = _plan(d)
+    names = [r.name for r in plan.runs]
+    made = {}
+    for n in names:  # as entries made before the budget was recorded
+        e, _ = read_entry(led / f"{n}.json")
+        made[n] = e["series"].pop("bed_budget")
+        write_json_atomic(led / f"{n}.json", e)
+    before = [v.state for v in check_sweep(plan, out)[1]]
+    (out / f"{names[1]}.h5").rename(out / "elsewhere.h5")
+    assert backfill_main([str(led), str(out)]) == 1  # one left
+    printed = capsys.readouterr().out
+    assert f"filled: {names[0]}" in printed
+    assert f"left: its run file is not here: {names[1]}" in printed
+    e, _ = read_entry(led / f"{names[0]}.json")
+    assert e["series"]["bed_budget"] == made[names[0]]
+    assert e["provenance"]["backfilled"]["series"] == ["bed_budget"]
+    assert [v.state for v in check_sweep(plan, out)[1]] == before
+    # the other run's file back under its name, but holding the first run: refused
+    import shutil
+
+    shutil.copy(out / f"{names[0]}.h5", out / f"{names[1]}.h5")
+    assert backfill_main([str(led), str(out)]) == 1
+    assert "holds another run" in capsys.readouterr().out
+    (out / f"{names[1]}.h5").unlink()
+    (out / "elsewhere.h5").rename(out / f"{names[1]}.h5")
+    assert backfill_main([str(led), str(out), "--dry-run"]) == 0
+    assert f"would fill: {names[1]}" in capsys.readouterr().out
+    assert backfill_main([str(led), str(out)]) == 0
+    assert backfill_main([str(led / "none"), str(out)]) == 2

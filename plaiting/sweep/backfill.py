@@ -1,0 +1,105 @@
+"""Backfill: add a series that later versions record to ledger entries made before them,
+from the entries' own run files.
+
+    python -m plaiting.sweep.backfill LEDGER RUNS_DIR [--dry-run]
+
+A ledger entry keeps what its run gave when it was entered; an analysis added since (the
+bed's budget, ``series.bed_budget``, :mod:`plaiting.analysis.bed_budget`) is missing from
+the entries made before it. Where the run file is still on disk, the series can be computed
+from it exactly as a new entry would compute it. This command does that, and only that:
+
+- an entry is touched only when it lacks the series and ``RUNS_DIR/<its run_file>`` is a
+  complete run file of the same run: the same scenario digest, seed and start-state digest
+  as the entry (:func:`plaiting.sweep.entry.run_identity`). Anything else is listed with
+  why it was left;
+- the entry is rewritten atomically with the series added and
+  ``provenance.backfilled`` saying what was added, by which jbox and commit, and when;
+  nothing else in it changes (its digest, fingerprint and the sweep's verdict on it stay).
+
+Exit 0 when every entry was handled (filled or already had it), 1 when some were left, 2 on
+bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+
+SERIES = "bed_budget"
+
+
+def _same_run(entry: dict, ident: dict | None) -> str:
+    """'' when the run file's identity is the entry's, else why not."""
+    from plaiting.sweep.ledger import identity_of
+
+    if ident is None:
+        return "its run file is not here"
+    if ident["status"] != "complete":
+        return f"its run file is {ident['status'] or 'not complete'}"
+    if identity_of(ident["scenario_sha256"], ident["seed"], ident["start_state_sha256"]) != \
+            identity_of(entry.get("scenario_sha256"), entry.get("seed"),
+                        entry.get("start_state_sha256", "")):
+        return "its run file holds another run (scenario, seed or start state)"
+    return ""
+
+
+def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False) -> list[tuple[str, str]]:
+    """(entry name, what was done or why not) for every entry of ``ledger``."""
+    import h5py
+
+    from plaiting.analysis.bed_budget import as_lists, run_file_series
+    from plaiting.provenance import git_commit, jbox_version
+    from plaiting.sweep.entry import run_identity
+    from plaiting.sweep.ledger import read_ledger, write_entry
+
+    _, entries, bad = read_ledger(ledger)
+    out = [(name, f"left: {why}") for name, why in bad.items()]
+    for name, e in sorted(entries.items()):
+        if SERIES in (e.get("series") or {}):
+            out.append((name, "has it"))
+            continue
+        run = runs_dir / str(e.get("run_file") or f"{name}.h5")
+        why = _same_run(e, run_identity(run))
+        if why:
+            out.append((name, f"left: {why}"))
+            continue
+        if dry_run:
+            out.append((name, "would fill"))
+            continue
+        with h5py.File(run, "r") as f:
+            e["series"][SERIES] = as_lists(run_file_series(f))
+        e.setdefault("provenance", {})["backfilled"] = {
+            "series": [SERIES], "from": run.name, "jbox": jbox_version(),
+            "git_commit": git_commit() or "", "utc": datetime.now(UTC).isoformat(
+                timespec="seconds")}
+        write_entry(ledger, e)
+        out.append((name, "filled"))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plaiting.sweep.backfill",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("ledger", help="a sweep's results ledger (results/<sweep>/)")
+    ap.add_argument("runs", help="the sweep folder that holds the entries' run files")
+    ap.add_argument("--dry-run", action="store_true", help="say what would be done")
+    a = ap.parse_args(argv)
+    for path, what in ((a.ledger, "ledger"), (a.runs, "runs")):
+        if not Path(path).is_dir():
+            print(f"error: {what}: {path} is not a folder; give the sweep's "
+                  f"{'results ledger' if what == 'ledger' else 'folder of run files'}",
+                  file=sys.stderr)
+            return 2
+    done = backfill(Path(a.ledger), Path(a.runs), a.dry_run)
+    for name, what in done:
+        print(f"  {what}: {name}")
+    left = sum(w.startswith("left") for _, w in done)
+    print(f"{len(done)} entries: {sum(w == 'filled' for _, w in done)} filled, "
+          f"{sum(w == 'has it' for _, w in done)} had it, {left} left")
+    return 1 if left else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
