@@ -17,8 +17,10 @@ KEY = "emitter.inner_dwell_fraction"
 SCN = "[emitter]\nspeed_m_per_min = 30.0\n"
 
 
-def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray) -> Path:
-    """A ledger of settings {(dwell, seed): mass tilt series (F,)} at frame times ``t``."""
+def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray,
+            budgets: dict | None = None) -> Path:
+    """A ledger of settings {(dwell, seed): mass tilt series (F,)} at frame times ``t``;
+    ``budgets``: {(dwell, seed): series.bed_budget} for the entries that carry one."""
     d.mkdir()
     runs = []
     for i, ((dwell, seed), deg) in enumerate(sorted(series.items())):
@@ -36,6 +38,8 @@ def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray)
                                    "nip_speed_m_per_s": np.full(len(t), 0.45).tolist(),
                                    "bend_inner_normal_N": np.full(len(t), 1.0).tolist(),
                                    "bend_outer_normal_N": np.full(len(t), 3.0).tolist()}}}
+        if budgets and (dwell, seed) in budgets:
+            e["series"]["bed_budget"] = budgets[(dwell, seed)]
         (d / f"{name}.json").write_text(json.dumps(e))
     (d / "sweep.json").write_text(json.dumps({"parameters": [KEY], "mode": "list",
                                               "runs": runs}))
@@ -194,3 +198,33 @@ def test_each_settings_own_spread_is_reported_beside_the_common_noise(tmp_path):
     from plaiting.report.variant_tables import markdown
 
     assert "own spread about setting + seed (mean |tilt|" in markdown(res)
+
+
+def test_the_settings_effect_on_the_bed_budget_is_fitted_among_runs(tmp_path):
+    """Runs whose budget has a known lift share (0.40 at the baseline, 0.45 under the
+    setting, plus a seed effect and a little noise): the effect among runs recovers +0.05
+    within its interval; entries without a budget are left out of it and counted."""
+    rng = np.random.default_rng(7)
+    s, budgets = {}, {}
+    for seed in (1, 2, 3, 4):
+        off = rng.normal(0.0, 0.02)
+        for dwell, share in ((0.0, 0.40), (0.4, 0.45)):
+            s[(dwell, seed)] = _wiggle(10 * seed + int(10 * dwell))
+            if seed == 4 and dwell == 0.4:
+                continue  # made before the budget was recorded
+            lift = share + off + rng.normal(0.0, 0.003)
+            n = len(T) - 1
+            budgets[(dwell, seed)] = {
+                "t_s": T[1:].tolist(), "rise_inner": [0.18] * n, "rise_outer": [0.27] * n,
+                "lift_inner": [0.45 * lift] * n, "lift_outer": [0.45 * (1 - lift)] * n,
+                "transfer": [-0.01] * n, "dn_inner": [0.0] * n, "dn_outer": [0.0] * n,
+                "tilt_deg": s[(dwell, seed)][1:].tolist()}
+    res = variant_effects(_ledger(tmp_path / "led", s, T, budgets))
+    b = res["budget"]["lift_inner_share"]
+    assert b["n_runs"] == 7 and b["dof"] == 7 - 2 - 3
+    e = b["effects"][1]
+    assert e["ci_low"] < 0.05 < e["ci_high"] and e["ci_high"] - e["ci_low"] < 0.04
+    assert b["by_setting"][1]["n"] == 3
+    from plaiting.report.variant_tables import markdown
+
+    assert "The bed's budget by setting (7 runs carry it" in markdown(res)

@@ -228,6 +228,7 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
         return None
     from plaiting.report.variant_effects import variant_effects
     from plaiting.report.variant_tables import (
+        budget_table,
         headline,
         paired_table,
         setting_table,
@@ -253,6 +254,13 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
                      "time noise (with one seed, the two runs' time noise only).</p>"
                      + table_html(*setting_table(res)) + table_html(*paired_table(res))
                      + "".join(f"<p>{html.escape(line)}</p>" for line in shared_lines(res))))
+    bt = budget_table(res)
+    if bt is not None:
+        sections.append(("The bed's budget by setting",
+                         "<p>Where the bend delivers the tow into the outlet bed, where the nip "
+                         "lifts it and what crosses the duct's mid-line, per setting over the "
+                         "runs whose entries carry it, and the difference from the baseline "
+                         "among runs (docs/bed_budget.md).</p>" + table_html(*bt)))
     return res
 
 

@@ -78,6 +78,8 @@ STATS = ("mean_deg", "abs_mean_deg", "frac_beyond", "bed_tau")
 RESOLVE = {"mean_deg": 1.0, "abs_mean_deg": 1.0, "frac_beyond": 0.05, "bed_tau": 0.05}
 #: the among-runs noise is the reported one from this many degrees of freedom on
 AMONG_MIN_DOF = 4
+#: the bed budget's per-run figures (plaiting.report.bed_budget), compared among runs
+BUDGET_STATS = ("rise_inner_share", "lift_inner_share", "crossing_fraction")
 
 
 class VariantError(ValueError):
@@ -125,7 +127,17 @@ def run_stats(entry: dict, estimator: str, from_s: float | None, to_s: float | N
                                       lo, hi))
     out["v_over_u"] = _v_over_u(entry, lo, hi)
     out["bend_inner_share"] = _inner_share(entry, lo, hi)
+    out.update(_budget(entry, from_s, to_s))
     return out
+
+
+def _budget(entry: dict, from_s: float | None, to_s: float | None) -> dict:
+    """The run's bed budget figures over the window (None where the entry has no budget:
+    made before it was recorded and not backfilled)."""
+    from plaiting.report.bed_budget import entry_budget
+
+    b = entry_budget(entry, from_s, to_s)
+    return {k: (b or {}).get(k) for k in BUDGET_STATS}
 
 
 def _frames(entry: dict, lo: float, hi: float) -> tuple[dict, np.ndarray]:
@@ -287,12 +299,22 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
                 st: paired(p["runs"], base["runs"], st, among[st]["effects"].get(i))
                 for st in STATS}
         settings.append(row)
+    budget = {st: among_runs([(i, seed, r[st]) for i, k in enumerate(points)
+                              for seed, r in by_point[k]["runs"].items()], baseline)
+              for st in BUDGET_STATS}
     walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
     left = len(runs) - len(done)
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
             "shared_trajectory": shared_trajectory(settings), "among_min_dof": AMONG_MIN_DOF,
+            "budget": {st: {"effects": budget[st]["effects"], "dof": budget[st]["dof"],
+                            "n_runs": sum(r[st] is not None for s in settings
+                                          for r in s["per_seed"]),
+                            "by_setting": {s["index"]: mean_ci([r[st] for r in s["per_seed"]
+                                                                if r[st] is not None])
+                                           for s in settings}}
+                       for st in BUDGET_STATS},
             "among_runs_noise": {st: {k: among[st][k] for k in (
                 "s2", "dof", "seed_f", "seed_p", "by_setting", "equal_noise_chi2",
                 "equal_noise_p")} for st in STATS},

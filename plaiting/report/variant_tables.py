@@ -122,6 +122,43 @@ def noise_lines(res: dict) -> list[str]:
     return out
 
 
+BUDGET_LABELS = {"rise_inner_share": "the bend's delivery: inner half's share",
+                 "lift_inner_share": "the nip's lift: inner half's share",
+                 "crossing_fraction": "crossing the mid-line, inner to outer, per unit lift"}
+
+
+def budget_table(res: dict) -> tuple[list[str], list[list[str]]] | None:
+    """Per setting, its mean of each bed-budget figure over the runs that carry one, and
+    its effect against the baseline among runs (setting + seed; None without budgets)."""
+    b = res.get("budget") or {}
+    if not any(v.get("n_runs") for v in b.values()):
+        return None
+    heads = ["setting", *(BUDGET_LABELS[k] for k in b)]
+    rows = []
+    for s in res["settings"]:
+        row = [s["label"]]
+        for v in b.values():
+            m = v["by_setting"].get(s["index"]) or {}
+            e = v["effects"].get(s["index"])
+            cell = f"{_f(m.get('mean'), '{:.3f}')} (n {m.get('n', 0)})"
+            if e is not None and e.get("ci_low") is not None:
+                cell += f"; {_ci(e, '{:+.3f}')} ({e['dof']} dof)"
+            row.append(cell)
+        rows.append(row)
+    return heads, rows
+
+
+def budget_lines(res: dict) -> list[str]:
+    """The bed budget's table with its heading, or nothing when no entry carries one."""
+    t = budget_table(res)
+    if t is None:
+        return []
+    n = max(v.get("n_runs") or 0 for v in res["budget"].values())
+    return [f"The bed's budget by setting ({n} runs carry it; mean over them, and the "
+            "difference from the baseline among runs, setting + seed; "
+            "docs/bed_budget.md):", "", *_md(t), ""]
+
+
 def run_table(res: dict) -> tuple[list[str], list[list[str]]]:
     """(headers, rows): every run's own figures over the window."""
     rows = []
@@ -164,6 +201,6 @@ def markdown(res: dict) -> str:
              "Against the baseline, paired by seed (95 % interval; the noise, in its column: "
              "the spread among runs about setting + seed where that has "
              f"{res['among_min_dof']} or more degrees of freedom, else the runs' time noise):", "",
-             *_md(paired_table(res)), "", *shared_lines(res), "", "Per run:", "",
-             *_md(run_table(res))]
+             *_md(paired_table(res)), "", *shared_lines(res), "", *budget_lines(res),
+             "Per run:", "", *_md(run_table(res))]
     return "\n".join(lines + [f"- {n}" for n in res["notes"]])
