@@ -263,37 +263,42 @@ def markdown(budgets: list[dict]) -> str:
                      f"{pc['r']:+.2f} ({_f(pc['ci_low'])} to {_f(pc['ci_high'])}, {pc['runs']}"
                      f" runs, N_eff {pc['n_eff']:.0f}, runs disagree p "
                      f"{_f(pc['p_heterogeneity'], '{:.2g}')})")
+    if "transfer_slope" in o:
+        s = o["transfer_slope"]
+        lines.append(f"- its slope: {s['mean'] * 1000:+.2f} ± {s['se'] * 1000:.2f} mm/s of "
+                     f"tow per degree (inverse-variance over {s['runs']} runs)")
     ar = o["tilt_vs_crossing_over_runs"]
     if ar["r"] is not None:
         lines.append(f"- over runs, the run's mean tilt against its crossing as a fraction of "
                      f"its lift: r {ar['r']:+.2f} (p {ar['p']:.2g}, {ar['n']} runs), "
                      f"{ar['slope_deg'] / 100:+.2f} ± {ar['slope_se_deg'] / 100:.2f}° per "
                      "point of the flux crossing inner to outer")
-    pr = o["profile"]
-    if pr is not None:
-        e = np.asarray(pr["edges_m"])
-        sd = {k: pr.get(k + "_sd") or [None] * len(pr[k]) for k in
-              ("rise_share", "lift_share", "lateral_flux_m_per_s")}
-        lines += ["", f"Across the duct ({pr['runs']} runs; mean over runs ± sd among them; x "
-                  "from the inner wall; the lateral flux at each bin's outer edge, inner to "
-                  "outer):", "",
-                  "| bin (cm from the inner wall) | rise share | lift share | rigid plug | "
-                  "lateral flux at its outer edge (m/s) |", "|---|---|---|---|---|"]
-        for j in range(len(e) - 1):
-            fl = (f"{_f(pr['lateral_flux_m_per_s'][j], '{:+.4f}')} ± "
-                  f"{_f(sd['lateral_flux_m_per_s'][j], '{:.4f}')}"
-                  if j < len(e) - 2 else "0 (the wall)")
-            lines.append(
-                f"| {100 * (e[j] - e[0]):.1f}–{100 * (e[j + 1] - e[0]):.1f} | "
-                f"{_f(pr['rise_share'][j], '{:.3f}')} ± {_f(sd['rise_share'][j], '{:.3f}')} | "
-                f"{_f(pr['lift_share'][j], '{:.3f}')} ± {_f(sd['lift_share'][j], '{:.3f}')} | "
-                f"{pr['rigid_share'][j]:.3f} | {fl} |")
-        lines.append("")
-    if "transfer_slope" in o:
-        s = o["transfer_slope"]
-        lines.append(f"- its slope: {s['mean'] * 1000:+.2f} ± {s['se'] * 1000:.2f} mm/s of "
-                     f"tow per degree (inverse-variance over {s['runs']} runs)")
+    lines += profile_lines(o["profile"])
     return "\n".join(lines)
+
+
+def profile_lines(pr: dict | None) -> list[str]:
+    """The budget across the duct over runs (:func:`profile_over_runs`) as a table."""
+    if pr is None:
+        return []
+    e = np.asarray(pr["edges_m"])
+    sd = {k: pr.get(k + "_sd") or [None] * len(pr[k]) for k in
+          ("rise_share", "lift_share", "lateral_flux_m_per_s")}
+    lines = ["", f"Across the duct ({pr['runs']} runs; mean over runs ± sd among them; x "
+             "from the inner wall; the lateral flux at each bin's outer edge, inner to "
+             "outer):", "",
+             "| bin (cm from the inner wall) | rise share | lift share | rigid plug | "
+             "lateral flux at its outer edge (m/s) |", "|---|---|---|---|---|"]
+    for j in range(len(e) - 1):
+        fl = (f"{_f(pr['lateral_flux_m_per_s'][j], '{:+.4f}')} ± "
+              f"{_f(sd['lateral_flux_m_per_s'][j], '{:.4f}')}"
+              if j < len(e) - 2 else "0 (the wall)")
+        lines.append(
+            f"| {100 * (e[j] - e[0]):.1f}–{100 * (e[j + 1] - e[0]):.1f} | "
+            f"{_f(pr['rise_share'][j], '{:.3f}')} ± {_f(sd['rise_share'][j], '{:.3f}')} | "
+            f"{_f(pr['lift_share'][j], '{:.3f}')} ± {_f(sd['lift_share'][j], '{:.3f}')} | "
+            f"{pr['rigid_share'][j]:.3f} | {fl} |")
+    return lines + [""]
 
 
 def main(argv=None) -> int:
