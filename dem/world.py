@@ -331,6 +331,12 @@ class World:
         self.space.add(body)
         return body
 
+    def move_anchor(self, anchor, position_m: tuple[float, float]) -> None:
+        """Put an anchor (from :meth:`add_anchor`) at ``position_m``; the constraints on it
+        see the new place from the next step."""
+        anchor.position = position_m
+        self.space.reindex_shapes_for_body(anchor)
+
     def pin_to_anchor(self, anchor, seg_id: int, local: tuple[float, float]):
         j = pymunk.PivotJoint(anchor, self._bodies[seg_id], (0.0, 0.0), local)
         j.collide_bodies = False

@@ -169,6 +169,9 @@ class PullerDef(_Section):
                                          "height (above the bend centre) that starts pull-off")
     nip_height_m: float = Field(0.1, gt=0, le=4.0, description="nip height above the top of "
                                 "the outlet walls")
+    nip_offset_m: float = Field(0.0, ge=-4.0, le=4.0, description="nip position across the "
+                                "outlet: m from the duct's centre line, + toward the outer "
+                                "wall; within half the duct width")
     max_force_N: float | None = Field(None, gt=0, description="most the nip pulls with before "
                                       "the tow slips in it; default 20 x the weight of tow "
                                       "the box holds")
@@ -461,6 +464,11 @@ class ScenarioDef(_Section):
                     f"{j.width_m} m, so a segment cannot fold in the duct|use segments at "
                     "most half the duct width"
                 )
+            if self.puller is not None and abs(self.puller.nip_offset_m) >= j.width_m / 2:
+                raise ValueError(
+                    f"puller.nip_offset_m|{self.puller.nip_offset_m} m puts the nip outside "
+                    f"the outlet (half of jbox.width_m is {j.width_m / 2:g} m)|use an offset "
+                    "within half the duct width")
             if self.puller is not None and self.puller.start_outlet_height_m > j.outlet_height_m:
                 raise ValueError(
                     f"puller.start_outlet_height_m|{self.puller.start_outlet_height_m} is above "

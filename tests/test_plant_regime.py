@@ -139,3 +139,31 @@ def test_the_bed_budget_of_the_default_closes_on_the_puller(default_run):
     assert b["budget"]["n_intervals"] >= 6
     assert b["lift_m_per_s"] == pytest.approx(b["pulled_m_per_s"], rel=0.10), b
     assert 0.30 < b["rise_inner_share"] < 0.47, b["rise_inner_share"]
+
+
+def test_a_fork_can_move_the_nip_across_the_outlet():
+    """puller.nip_offset_m on a fork of the shipped state: the nip (its anchor and the
+    rope's far end) moves toward the outer wall, the rope is regripped at its distance
+    from there, and the run goes on; at 0 the nip stays exactly where the state had it."""
+    import numpy as np
+
+    import plaiting
+
+    sim = plaiting.Simulation(DEFAULT, set={"puller.nip_offset_m": 0.05})
+    p, g = sim.scene.puller, sim.model.geometry
+    assert p.nip[0] == pytest.approx(0.5 * (g.a + g.b) + 0.05)
+    assert tuple(p.anchor.position) == pytest.approx(tuple(p.nip))
+    tail = sim.scene.world.segment_local_to_world(p.gripped, (-0.5 * p.ell, 0.0))
+    assert p.rope_length == pytest.approx(float(np.linalg.norm(tail - p.nip)))
+    sim.step(5)
+    sim.close()
+    same = plaiting.Simulation(DEFAULT)
+    assert same.scene.puller.nip[0] == 0.5 * (g.a + g.b)
+    same.close()
+
+
+def test_a_nip_outside_the_outlet_is_refused():
+    from plaiting.errors import InputError
+
+    with pytest.raises(InputError, match="puller.nip_offset_m"):
+        load(DEFAULT, ["puller.nip_offset_m=0.2"])

@@ -54,7 +54,8 @@ def box_marks(g: dict, scenario: dict) -> dict:
     em, pu = scenario.get("emitter") or {}, scenario.get("puller") or {}
     nip = None
     if pu and pu.get("enabled", True):
-        nip = (0.5 * (a + b), H + float(pu.get("nip_height_m", 0.1)))
+        nip = (0.5 * (a + b) + float(pu.get("nip_offset_m", 0.0)),
+               H + float(pu.get("nip_height_m", 0.1)))
     return {"a": a, "b": b, "h": h, "H": H,
             "inlet": (-0.5 * (a + b), h), "outlet": (0.5 * (a + b), H),
             "arm_y": h + float(em.get("drop_height_m", 0.05)) if em else None, "nip": nip}

@@ -379,7 +379,8 @@ def compile_model(scn: ScenarioDef) -> Model:
         box_mass = geometry.area_m2() * lam / thick
         ell = scn.tow.segment_length_m if scn.tow else NO_TOW_SEGMENT_LENGTH_M
         puller = PullerModel(
-            nip_m=(0.5 * (geometry.a + geometry.b), geometry.outlet_height_m + p.nip_height_m),
+            nip_m=(0.5 * (geometry.a + geometry.b) + p.nip_offset_m,
+                   geometry.outlet_height_m + p.nip_height_m),
             speed_m_per_s=p.speed_m_per_min / 60.0,
             start_height_m=p.start_outlet_height_m,
             max_force_N=p.max_force_N if p.max_force_N else 20.0 * box_mass * G,

@@ -77,6 +77,17 @@ class Puller:
             return lead_y < 0.0 and lead_speed < self.land_speed
         return self.column_height(snapshot) >= self.start_height
 
+    def move_nip(self, nip_m: tuple[float, float]) -> None:
+        """Put the nip at ``nip_m`` (a fork that moves it): a running puller's rope is
+        regripped on the same segment at its distance from the new place, so the tow is not
+        snatched; a waiting one starts there."""
+        self.nip = np.asarray(nip_m, dtype=float)
+        if self.anchor is None:
+            return
+        self.world.move_anchor(self.anchor, tuple(self.nip))
+        if self.gripped is not None:
+            self._grip(self.gripped)
+
     def maybe_start(self, time_s: float, snapshot: dict) -> bool:
         """Start pulling once ready (:meth:`ready`); True when running."""
         if self.started_at is not None:

@@ -290,6 +290,8 @@ def _apply(scene, model, k0: int, same_seed: bool):
         p.max_force, p.min_segments, p.land_speed = (pm.max_force_N, pm.min_segments,
                                                      pm.land_speed_m_per_s)
         p.start_height = pm.start_height_m
+        if not np.array_equal(p.nip, np.asarray(pm.nip_m, dtype=float)):
+            p.move_nip(pm.nip_m)  # a fork that moves the nip (puller.nip_offset_m)
         if model.level is not None:
             level = make_level_controller(model.level, model.feed_speed_m_per_s,
                                           model.geometry.width_m)
