@@ -1,15 +1,16 @@
 """Where the outlet bed's tow comes from and goes, by half, over runs: the bed budget.
 
-    python -m plaiting.report.bed_budget RUN.h5[@T0:T1] [RUN2.h5 ...] [--from S] [--to S]
-        [--section M] [--json]
+    python -m plaiting.report.bed_budget RUN.h5[@T0:T1] [RUN2.h5 ...] [--ledger DIR]
+        [--from S] [--to S] [--section M] [--surface line|columns] [--json]
 
-Per run (:func:`plaiting.analysis.bed_budget.bed_budget` over the window's frames): the
-inner half's share of what the bend delivers (the rise through the section) and of what the
-nip lifts, beside the share a rigidly turning plug would deliver; the tow crossing the
-mid-line inside the bed (inner to outer, m/s); the total lift against the tow the puller
-took over the same window (an independent count: they agree when the bed's zones are
-right); the mass-surface tilt; and the crossing's frame-by-frame link to the tilt. Over the
-runs: each figure's mean and spread, and the link pooled on Fisher's z.
+Per run (:mod:`plaiting.analysis.bed_budget` over the window's frames, or a ledger entry's
+recorded budget): the inner half's share of what the bend delivers (the rise through the
+section) and of what the nip lifts, beside the share a rigidly turning plug would deliver;
+the tow crossing the mid-line inside the bed (inner to outer, m/s); the total lift against
+the tow the puller took over the same window (an independent count: they agree when the
+bed's zones are right); the mass-surface tilt; and the crossing's frame-by-frame link to
+the tilt. Over the runs: each figure's mean and spread, the link pooled on Fisher's z, the
+runs' tilt against their crossing, and the budget across the duct in six bins.
 
 Runs forked from one state share part of their course over a window (docs/states.md), so
 the t interval over runs is "as if independent" and leans narrow; each run's block SE is
