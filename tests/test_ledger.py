@@ -613,3 +613,13 @@ def test_backfill_adds_the_budget_from_the_entrys_own_run_file(sweep, capsys):
     assert f"would fill: {names[1]}" in capsys.readouterr().out
     assert backfill_main([str(led), str(out)]) == 0
     assert backfill_main([str(led / "none"), str(out)]) == 2
+
+
+def test_the_plan_records_each_runs_canonical_digest(sweep):
+    from plaiting.sweep.entry import canonical_digest
+
+    _, _, led, _ = sweep
+    info = json.loads((led / "sweep.json").read_text())
+    for r in info["runs"]:
+        e, _ = read_entry(led / f"{r['name']}.json")
+        assert r["scenario_canonical_sha256"] == canonical_digest(e["scenario_toml"])

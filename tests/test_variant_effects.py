@@ -228,3 +228,30 @@ def test_the_settings_effect_on_the_bed_budget_is_fitted_among_runs(tmp_path):
     from plaiting.report.variant_tables import markdown
 
     assert "The bed's budget by setting (7 runs carry it" in markdown(res)
+
+
+def test_an_entry_whose_scenario_only_adds_keys_at_defaults_is_the_planned_run(tmp_path):
+    """A version that knows more keys stores them at their defaults: the sweep calls such an
+    entry valid, and so does the report from the ledger (the plan's canonical digest); one
+    whose added key is not at its default differs."""
+    from plaiting.scenario import scenario_difference
+    from plaiting.sweep.entry import canonical_digest
+
+    same = SCN + "[puller]\nnip_offset_m = 0.0\n"
+    other = SCN + "[puller]\nnip_offset_m = 0.05\n"
+    assert scenario_difference(SCN, same) is None and scenario_difference(SCN, other)
+    assert canonical_digest(SCN) == canonical_digest(same) != canonical_digest(other)
+    s = {(0.0, 1): _wiggle(1), (0.4, 1): _wiggle(2), (0.0, 2): _wiggle(3)}
+    led = _ledger(tmp_path / "led", s, T)
+    plan = json.loads((led / "sweep.json").read_text())
+    for r in plan["runs"]:
+        r["scenario_canonical_sha256"] = canonical_digest(SCN)
+    (led / "sweep.json").write_text(json.dumps(plan))
+    for name, text in ((plan["runs"][1]["name"], same), (plan["runs"][2]["name"], other)):
+        e = json.loads((led / f"{name}.json").read_text())
+        e["scenario_toml"], e["scenario_sha256"] = text, "f" * 64
+        (led / f"{name}.json").write_text(json.dumps(e))
+    from plaiting.report.sweep_sources import runs_from_ledger
+
+    runs, *_ = runs_from_ledger(led, 5.0)
+    assert [r["status"] for r in runs] == ["complete", "complete", "differs"]

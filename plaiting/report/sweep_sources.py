@@ -46,6 +46,22 @@ def _run(name, seed, status, params, threshold, *, error="", wall_s=None, t=(), 
             "t": t, "deg": deg, "tilt": tilt_stats(t, deg, threshold), "reason": reason}
 
 
+def _planned_run(e: dict, p: dict) -> bool:
+    """Whether entry ``e`` is the run plan row ``p`` names: the same scenario digest, seed
+    and start state, or, as the sweep itself judges it, a scenario text that differs only
+    by keys at their defaults (the plan's canonical digest, where the plan records one)."""
+    from plaiting.sweep.entry import canonical_digest
+    from plaiting.sweep.ledger import identity_of
+
+    have = identity_of(e["scenario_sha256"], e["seed"], e.get("start_state_sha256", ""))
+    want = identity_of(p.get("scenario_sha256"), p["seed"], p.get("start_state_sha256", ""))
+    if have == want:
+        return True
+    canon = p.get("scenario_canonical_sha256")
+    return bool(canon) and have[1:] == want[1:] and bool(e.get("scenario_toml")) and \
+        canonical_digest(e["scenario_toml"]) == canon
+
+
 def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False,
                      from_s: float | None = None
                      ) -> tuple[list[dict], list[str], dict, list[str]]:
@@ -53,7 +69,7 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
     ``from_s``: the tilt statistics over the frames at t >= from_s (s) only."""
     from plaiting.sweep.entry import entry_tilt
     from plaiting.sweep.fingerprint import current_fingerprint
-    from plaiting.sweep.ledger import identity_of, read_ledger
+    from plaiting.sweep.ledger import read_ledger
 
     info, entries, bad = read_ledger(ledger)
     keys = list(info.get("parameters") or [])
@@ -73,8 +89,7 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
             why = bad.get(f"{p['name']}.json", "no ledger entry")
             runs.append(_run(p["name"], p["seed"], "missing", params, threshold, error=why))
             continue
-        if identity_of(e["scenario_sha256"], e["seed"], e.get("start_state_sha256", "")) != \
-                identity_of(p.get("scenario_sha256"), p["seed"], p.get("start_state_sha256", "")):
+        if not _planned_run(e, p):
             runs.append(_run(p["name"], p["seed"], "differs", params, threshold,
                              error="its entry ran another scenario, seed or start state "
                              "than the plan",

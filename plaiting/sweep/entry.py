@@ -66,6 +66,27 @@ def scenario_digest(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def canonical_digest(text: str) -> str:
+    """SHA-256 (hex) of a stored scenario with every key at its default left out (and the
+    sections that leave empty): two texts have the same canonical digest exactly when
+    :func:`plaiting.scenario.scenario_difference` finds none, so a scenario stored by a
+    version that knew more keys (at their defaults) is the same scenario."""
+    import json
+
+    from plaiting.scenario import section_defaults, stored_scenario_tables
+
+    out = {}
+    for sec, table in stored_scenario_tables(text).items():
+        if not isinstance(table, dict):
+            out[sec] = table
+            continue
+        d = section_defaults(sec)
+        kept = {k: v for k, v in table.items() if not (k in d and v == d[k])}
+        if kept:
+            out[sec] = kept
+    return hashlib.sha256(json.dumps(out, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def _text(v) -> str:
     return v.decode() if isinstance(v, bytes) else str(v)
 
@@ -238,6 +259,6 @@ def entry_metrics(entry: dict) -> dict:
     return m
 
 
-__all__ = ["LEDGER_VERSION", "build_entry", "scenario_digest", "run_identity", "same_code",
-           "frame_series", "step_at_frames", "split_series", "entry_tilt", "entry_metrics",
-           "MOVED_SERIES"]
+__all__ = ["LEDGER_VERSION", "build_entry", "scenario_digest", "canonical_digest",
+           "run_identity", "same_code", "frame_series", "step_at_frames", "split_series",
+           "entry_tilt", "entry_metrics", "MOVED_SERIES"]

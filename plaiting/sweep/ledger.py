@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dem.io.atomic import remove_temporaries, write_bytes_atomic
-from plaiting.sweep.entry import LEDGER_VERSION, run_identity
+from plaiting.sweep.entry import LEDGER_VERSION, canonical_digest, run_identity
 
 PLAN_FILE = "sweep.json"
 STALE_TMP_S = 600.0  # a temporary older than this is a killed writer's
@@ -101,6 +101,9 @@ def plan_info(plan, ledger: str, *, in_ledger: bool) -> dict:
             "analyses": plan.sweep.analyses, "set": plan.sweep.set,
             "runs": [{"index": r.index, "name": r.name, "seed": r.seed, "params": r.params,
                       "scenario_sha256": r.scenario_sha256,
+                      # the same run across versions that add keys at their defaults
+                      "scenario_canonical_sha256": canonical_digest(r.scenario_toml)
+                      if r.scenario_toml else "",
                       "start_state_sha256": r.start_state_sha256} for r in plan.runs]}
     info["ledger"] = ledger
     if in_ledger:
