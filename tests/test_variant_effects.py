@@ -253,5 +253,7 @@ def test_an_entry_whose_scenario_only_adds_keys_at_defaults_is_the_planned_run(t
         (led / f"{name}.json").write_text(json.dumps(e))
     from plaiting.report.sweep_sources import runs_from_ledger
 
-    runs, *_ = runs_from_ledger(led, 5.0)
+    runs, _, _, notes = runs_from_ledger(led, 5.0)
     assert [r["status"] for r in runs] == ["complete", "complete", "differs"]
+    assert any(n.startswith("1 entries ran another scenario") and runs[2]["name"] in n
+               for n in notes)

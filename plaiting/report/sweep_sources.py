@@ -114,6 +114,11 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
                      + ", ".join(stale[:20]) + (" ..." if len(stale) > 20 else "")
                      + ("; counted in the statistics (--include-stale)." if include_stale
                         else "; left out of the statistics (--include-stale counts them)."))
+    differs = [r["name"] for r in runs if r["status"] == "differs"]
+    if differs:
+        notes.append(f"{len(differs)} entries ran another scenario, seed or start state than "
+                     "the plan and are left out (jbox sweep --check says what differs): "
+                     + ", ".join(differs[:20]) + (" ..." if len(differs) > 20 else ""))
     extra = sorted(set(entries) - {p["name"] for p in planned})
     if extra:
         notes.append(f"{len(extra)} ledger entries are not in the sweep plan and are left out: "
