@@ -260,3 +260,22 @@ def test_the_bed_can_end_at_its_columns_rather_than_the_line():
     cols = (np.array([0.25, 0.4, 0.55, 0.58]), np.array([0.08, 0.13, 0.08, np.nan]))
     assert zones(pos, GEOM, 0.0, SURFACE).tolist() == [ABOVE, INNER]
     assert zones(pos, GEOM, 0.0, SURFACE, columns=cols).tolist() == [OUTER, INNER]
+
+
+def test_the_tilt_is_set_beside_each_end_of_the_bed():
+    """Series where the tilt swings with the delivery's inner-outer difference and not with
+    the lift's: the first link is found (strongly negative), the second is not."""
+    from plaiting.analysis.bed_budget import summarise
+
+    rng = np.random.default_rng(9)
+    n = 120
+    d_rise = rng.normal(0.0, 0.1, n)
+    ser = {"t_s": 0.5 * np.arange(1, n + 1), "rise_inner": 0.2 + d_rise / 2,
+           "rise_outer": 0.3 - d_rise / 2, "lift_inner": 0.2 + rng.normal(0, 0.05, n),
+           "lift_outer": 0.3 + rng.normal(0, 0.05, n), "transfer": np.zeros(n),
+           "dn_inner": np.zeros(n), "dn_outer": np.zeros(n),
+           "tilt_deg": -20.0 * d_rise + rng.normal(0.0, 1.0, n)}
+    b = summarise(ser)
+    assert b["rise_difference_vs_tilt"]["r"] < -0.8
+    lo, hi = b["lift_difference_vs_tilt"]["ci_low"], b["lift_difference_vs_tilt"]["ci_high"]
+    assert lo < 0 < hi

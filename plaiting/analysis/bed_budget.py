@@ -300,6 +300,9 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
     - ``transfer_vs_tilt``: the frame-by-frame correlation of the transfer with the tilt
       (with Bretherton's N_eff) and the least-squares slope (m/s per degree) with its SE
       on N_eff;
+    - ``rise_difference_vs_tilt``, ``lift_difference_vs_tilt``: the tilt's frame-by-frame
+      correlation with the rise into the inner half less the outer's, and with the lift off
+      the inner half less the outer's (which end of the bed its swings go with);
     - ``profile``: the budget across the duct (:func:`profile`; None without bin counts);
     - ``n_intervals``, ``closure_m_per_s``, ``section_m``.
     """
@@ -317,6 +320,12 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
     out["rise_inner_share"] = _share(tt, out["rise_inner"], out["rise_outer"], block_s)
     out["lift_inner_share"] = _share(tt, out["lift_inner"], out["lift_outer"], block_s)
     out["transfer_vs_tilt"] = transfer_vs_tilt(out["tilt_deg"], out["transfer"])
+    # which end of the bed the tilt's swings go with: the bend's delivery into the inner
+    # half less the outer's, or the nip's lift off the inner half less the outer's
+    out["rise_difference_vs_tilt"] = correlation(
+        out["tilt_deg"], out["rise_inner"] - out["rise_outer"])
+    out["lift_difference_vs_tilt"] = correlation(
+        out["tilt_deg"], out["lift_inner"] - out["lift_outer"])
     return out
 
 

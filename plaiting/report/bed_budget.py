@@ -160,8 +160,8 @@ def over_runs(budgets: list[dict]) -> dict:
     for k in SUMMARY:
         v = [b[k] for b in budgets if b.get(k) is not None]
         out[k] = {**mean_ci(v), "min": min(v) if v else None, "max": max(v) if v else None}
-    out["transfer_vs_tilt"] = pooled_correlation(
-        [b["budget"]["transfer_vs_tilt"] for b in budgets])
+    for k in ("transfer_vs_tilt", "rise_difference_vs_tilt", "lift_difference_vs_tilt"):
+        out[k] = pooled_correlation([b["budget"][k] for b in budgets])
     sl = [(b["budget"]["transfer_vs_tilt"]["slope"], b["budget"]["transfer_vs_tilt"]
            ["slope_se"]) for b in budgets if b["budget"]["transfer_vs_tilt"]["slope_se"]]
     if sl:
@@ -268,6 +268,12 @@ def markdown(budgets: list[dict]) -> str:
         s = o["transfer_slope"]
         lines.append(f"- its slope: {s['mean'] * 1000:+.2f} ± {s['se'] * 1000:.2f} mm/s of "
                      f"tow per degree (inverse-variance over {s['runs']} runs)")
+    for k, name in (("rise_difference_vs_tilt", "the bend's delivery, inner less outer"),
+                    ("lift_difference_vs_tilt", "the nip's lift, inner less outer")):
+        c = o[k]
+        if c["r"] is not None:
+            lines.append(f"- the tilt against {name}, frame by frame, pooled: r {c['r']:+.2f} "
+                         f"({_f(c['ci_low'])} to {_f(c['ci_high'])}, {c['runs']} runs)")
     ar = o["tilt_vs_crossing_over_runs"]
     if ar["r"] is not None:
         lines.append(f"- over runs, the run's mean tilt against its crossing as a fraction of "
