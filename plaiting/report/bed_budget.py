@@ -258,22 +258,20 @@ def markdown(budgets: list[dict]) -> str:
     if o["rigid_share"] is not None:
         lines.append(f"- a plug turning rigidly about the bend's centre would deliver an "
                      f"inner share of {o['rigid_share']:.3f}; a uniform one 0.500")
-    pc = o["transfer_vs_tilt"]
-    if pc["r"] is not None:
-        lines.append(f"- the crossing against the tilt, frame by frame, pooled: r "
-                     f"{pc['r']:+.2f} ({_f(pc['ci_low'])} to {_f(pc['ci_high'])}, {pc['runs']}"
-                     f" runs, N_eff {pc['n_eff']:.0f}, runs disagree p "
-                     f"{_f(pc['p_heterogeneity'], '{:.2g}')})")
-    if "transfer_slope" in o:
-        s = o["transfer_slope"]
-        lines.append(f"- its slope: {s['mean'] * 1000:+.2f} ± {s['se'] * 1000:.2f} mm/s of "
-                     f"tow per degree (inverse-variance over {s['runs']} runs)")
-    for k, name in (("rise_difference_vs_tilt", "the bend's delivery, inner less outer"),
+    for k, name in (("transfer_vs_tilt", "the crossing"),
+                    ("rise_difference_vs_tilt", "the bend's delivery, inner less outer"),
                     ("lift_difference_vs_tilt", "the nip's lift, inner less outer")):
         c = o[k]
         if c["r"] is not None:
             lines.append(f"- the tilt against {name}, frame by frame, pooled: r {c['r']:+.2f} "
-                         f"({_f(c['ci_low'])} to {_f(c['ci_high'])}, {c['runs']} runs)")
+                         f"({_f(c['ci_low'])} to {_f(c['ci_high'])}, {c['runs']} runs, N_eff "
+                         f"{c['n_eff']:.0f}, runs disagree p "
+                         f"{_f(c['p_heterogeneity'], '{:.2g}')})")
+        if k == "transfer_vs_tilt" and "transfer_slope" in o:
+            s = o["transfer_slope"]
+            lines.append(f"- the crossing's slope on the tilt: {s['mean'] * 1000:+.2f} ± "
+                         f"{s['se'] * 1000:.2f} mm/s of tow per degree (inverse-variance "
+                         f"over {s['runs']} runs)")
     ar = o["tilt_vs_crossing_over_runs"]
     if ar["r"] is not None:
         lines.append(f"- over runs, the run's mean tilt against its crossing as a fraction of "
