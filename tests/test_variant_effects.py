@@ -18,7 +18,7 @@ SCN = "[emitter]\nspeed_m_per_min = 30.0\n"
 
 
 def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray,
-            budgets: dict | None = None) -> Path:
+            budgets: dict | None = None, nip: dict | None = None) -> Path:
     """A ledger of settings {(dwell, seed): mass tilt series (F,)} at frame times ``t``;
     ``budgets``: {(dwell, seed): series.bed_budget} for the entries that carry one."""
     d.mkdir()
@@ -35,7 +35,8 @@ def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray,
                  "mass_deg_series": deg.tolist(), "deg_series": deg.tolist()}},
              "series": {"bed_tilt": {"t_s": t.tolist(), "deg": deg.tolist()},
                         "frames": {"t_s": t.tolist(),
-                                   "nip_speed_m_per_s": np.full(len(t), 0.45).tolist(),
+                                   "nip_speed_m_per_s": np.full(len(t), (nip or {}).get(
+                                       (dwell, seed), 0.45)).tolist(),
                                    "bend_inner_normal_N": np.full(len(t), 1.0).tolist(),
                                    "bend_outer_normal_N": np.full(len(t), 3.0).tolist()}}}
         if budgets and (dwell, seed) in budgets:
@@ -257,3 +258,24 @@ def test_an_entry_whose_scenario_only_adds_keys_at_defaults_is_the_planned_run(t
     assert [r["status"] for r in runs] == ["complete", "complete", "differs"]
     assert any(n.startswith("1 entries ran another scenario") and runs[2]["name"] in n
                for n in notes)
+
+
+def test_each_runs_tilt_is_set_against_its_pull_speed(tmp_path):
+    """Runs whose mean tilt falls with their V / U (-4 degrees per unit, one setting pulling
+    slower): the link over all runs is found, and without the slow setting's runs it is
+    still there; the sentence names the setting whose runs carry it most."""
+    rng = np.random.default_rng(11)
+    s, nip = {}, {}
+    for seed in (1, 2, 3, 4):
+        for dwell, v in ((0.0, 1.0), (0.2, 1.0), (0.4, 0.8)):
+            vu = v + rng.normal(0.0, 0.08)
+            nip[(dwell, seed)] = 0.5 * vu  # U = 30 m/min = 0.5 m/s
+            s[(dwell, seed)] = -4.0 * vu + 0.3 * _wiggle(seed * 7 + int(10 * dwell))
+    res = variant_effects(_ledger(tmp_path / "led", s, T, nip=nip))
+    a = res["against_v_over_u"]["mean_deg"]
+    assert a["n"] == 12 and a["r"] < -0.8
+    assert abs(a["slope"] + 4.0) < 3 * a["slope_se"]
+    assert set(a["without"]) == {0, 1, 2} and a["without"][2]["n"] == 8
+    from plaiting.report.variant_tables import markdown
+
+    assert "mean tilt against V / U" in markdown(res)

@@ -171,6 +171,9 @@ def over_runs(budgets: list[dict]) -> dict:
                                  "runs": len(sl)}
     out["rigid_share"] = budgets[0]["budget"]["rigid_share"] if budgets else None
     out["tilt_vs_crossing_over_runs"] = across_runs(budgets)
+    out["against_pull_rate"] = {k: _regress(budgets, "pulled_m_per_s", k)
+                                for k in ("rise_inner_share", "lift_inner_share",
+                                          "crossing_fraction", "tilt_deg")}
     out["profile"] = profile_over_runs(budgets)
     return out
 
@@ -199,6 +202,25 @@ def crossing_fraction(b: dict) -> float | None:
     return tr / lift if tr is not None and lift else None
 
 
+def _regress(budgets: list[dict], xk: str, yk: str) -> dict:
+    """The runs' ``yk`` against their ``xk`` (one point a run): r, p (t test on n - 2 dof),
+    slope and its SE; Nones with fewer than three runs or a constant side."""
+    from scipy import stats
+
+    pts = [(b.get(xk), b.get(yk)) for b in budgets]
+    pts = [(x, y) for x, y in pts if x is not None and y is not None]
+    out = {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
+    if len(pts) < 3:
+        return out
+    x, y = np.array(pts, float).T
+    if np.ptp(x) <= 1e-12 * np.abs(x).max() or np.ptp(y) <= 1e-12 * np.abs(y).max():
+        return out
+    res = stats.linregress(x, y)
+    out.update(r=float(res.rvalue), p=float(res.pvalue), slope=float(res.slope),
+               slope_se=float(res.stderr))
+    return out
+
+
 def across_runs(budgets: list[dict]) -> dict:
     """Do the runs that carry more of their tow inward across the mid-line stand higher on
     the inner side? The run means' tilt against their crossing fraction
@@ -207,20 +229,9 @@ def across_runs(budgets: list[dict]) -> dict:
     settled crossing and its tilt), where the frame-by-frame link is the bed's response
     (``transfer_vs_tilt``). Forks of one state share part of their course, so the runs are
     not fully independent and p leans small."""
-    from scipy import stats
-
-    pts = [(crossing_fraction(b), b["tilt_deg"]) for b in budgets]
-    pts = [(x, y) for x, y in pts if x is not None and y is not None]
-    out = {"n": len(pts), "r": None, "p": None, "slope_deg": None, "slope_se_deg": None}
-    if len(pts) < 3:
-        return out
-    x, y = np.array(pts).T
-    if np.std(x) == 0 or np.std(y) == 0:
-        return out
-    res = stats.linregress(x, y)
-    out.update(r=float(res.rvalue), p=float(res.pvalue), slope_deg=float(res.slope),
-               slope_se_deg=float(res.stderr))
-    return out
+    r = _regress(budgets, "crossing_fraction", "tilt_deg")
+    return {"n": r["n"], "r": r["r"], "p": r["p"], "slope_deg": r["slope"],
+            "slope_se_deg": r["slope_se"]}
 
 
 def _share(b: dict, bb: dict, k: str) -> str:
@@ -278,6 +289,14 @@ def markdown(budgets: list[dict]) -> str:
                      f"its lift: r {ar['r']:+.2f} (p {ar['p']:.2g}, {ar['n']} runs), "
                      f"{ar['slope_deg'] / 100:+.2f} ± {ar['slope_se_deg'] / 100:.2f}° per "
                      "point of the flux crossing inner to outer")
+    pr = o["against_pull_rate"]
+    parts = [f"{name} r {pr[k]['r']:+.2f} (p {pr[k]['p']:.2g})" for k, name in (
+        ("tilt_deg", "mass tilt"), ("lift_inner_share", "lift's inner share"),
+        ("crossing_fraction", "crossing per unit lift"),
+        ("rise_inner_share", "delivery's inner share")) if pr[k]["r"] is not None]
+    if parts:
+        lines.append(f"- over runs, against the tow each pulled per second "
+                     f"({pr['tilt_deg']['n']} runs): " + "; ".join(parts))
     lines += profile_lines(o["profile"])
     return "\n".join(lines)
 

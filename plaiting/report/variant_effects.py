@@ -239,6 +239,32 @@ def _runs_needed(among: dict, half_width: float) -> int | None:
     return max(n, math.ceil(2.0 * (t975(among["dof"]) * s / half_width) ** 2))
 
 
+def _against(settings: list[dict], xk: str, yk: str) -> dict:
+    """Every run's ``yk`` against its ``xk`` over all settings (one point a run): r, p (t test
+    on n - 2 dof), slope and its SE; also without each setting in turn (``without``:
+    {setting index: r, p, n}), so a link that one setting carries shows. Under level control
+    V / U differs by setting (the controller answers the setting), so a setting's effect
+    and the pull speed's are read apart here."""
+    from scipy import stats
+
+    def fit(rows):
+        pts = [(r[xk], r[yk]) for r in rows if r.get(xk) is not None and r.get(yk) is not None]
+        if len(pts) < 3:
+            return {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
+        x, y = np.array(pts, float).T
+        if np.ptp(x) <= 1e-12 * np.abs(x).max() or np.ptp(y) <= 1e-12 * np.abs(y).max():
+            return {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
+        res = stats.linregress(x, y)
+        return {"n": len(pts), "r": float(res.rvalue), "p": float(res.pvalue),
+                "slope": float(res.slope), "slope_se": float(res.stderr)}
+
+    out = fit([r for s in settings for r in s["per_seed"]])
+    out["without"] = {s["index"]: {k: v for k, v in fit(
+        [r for t in settings if t is not s for r in t["per_seed"]]).items()
+        if k in ("n", "r", "p")} for s in settings}
+    return out
+
+
 def shared_trajectory(settings: list[dict], block_s: float = BLOCK_S) -> dict | None:
     """Whether the runs share a trajectory over the window, and the runs' mean tilt with it
     (:func:`plaiting.analysis.shared_trajectory.over_runs` of every run's tilt series)."""
@@ -302,12 +328,15 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
     budget = {st: among_runs([(i, seed, r[st]) for i, k in enumerate(points)
                               for seed, r in by_point[k]["runs"].items()], baseline)
               for st in BUDGET_STATS}
+    against_v = {st: _against(settings, "v_over_u", st) for st in ("mean_deg", "abs_mean_deg",
+                                                                 "frac_beyond")}
     walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
     left = len(runs) - len(done)
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
             "shared_trajectory": shared_trajectory(settings), "among_min_dof": AMONG_MIN_DOF,
+            "against_v_over_u": against_v,
             "budget": {st: {"effects": budget[st]["effects"], "dof": budget[st]["dof"],
                             "n_runs": sum(r[st] is not None for s in settings
                                           for r in s["per_seed"]),

@@ -81,7 +81,7 @@ def shared_lines(res: dict) -> list[str]:
         out.append(f"Do the seeds themselves differ (mean tilt, beyond the settings)? F "
                    f"{sn['seed_f']:.2f} (p {sn['seed_p']:.2g}) on the among-runs noise "
                    f"({sn['dof']} dof).")
-    out += noise_lines(res)
+    out += noise_lines(res) + pull_speed_lines(res)
     if e["mean"] is not None:
         lad = " / ".join(_f(v, "{:.2f}") for v in e["se_by_block_s"].values())
         ind = e["as_if_independent"] or {}
@@ -97,6 +97,26 @@ def shared_lines(res: dict) -> list[str]:
                        f"{t0:g}: {_f(m, '{:+.1f}')} / {_f(v, '{:.1f}')}"
                        for t0, m, v in zip(sp["t0_s"], sp["mean"], sp["sd_among"],
                                            strict=True)) + ".")
+    return out
+
+
+def pull_speed_lines(res: dict) -> list[str]:
+    """A sentence per statistic: every run's figure against its V / U, with the setting
+    whose runs carry the link most named (the link without it)."""
+    out = []
+    labels = {s["index"]: s["label"] for s in res["settings"]}
+    for st, name in (("mean_deg", "mean tilt"), ("abs_mean_deg", "mean |tilt|")):
+        a = (res.get("against_v_over_u") or {}).get(st) or {}
+        if a.get("r") is None:
+            continue
+        w = [(k, v) for k, v in (a.get("without") or {}).items() if v.get("r") is not None]
+        most = min(w, key=lambda kv: abs(kv[1]["r"])) if w else None
+        tail = (f"; without {labels.get(int(most[0]), most[0])}'s runs r "
+                f"{most[1]['r']:+.2f} (p {most[1]['p']:.2g}, {most[1]['n']} runs)"
+                if most else "")
+        out.append(f"Over runs, {name} against V / U (the level loop sets it, and it "
+                   f"differs by setting): r {a['r']:+.2f} (p {a['p']:.2g}, {a['n']} runs), "
+                   f"{a['slope']:+.2f} ± {a['slope_se']:.2f}° per unit of V / U{tail}.")
     return out
 
 
