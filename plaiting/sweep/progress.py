@@ -103,6 +103,21 @@ def in_flight(out_dir: Path, spec, can_resume: Callable[[Path, object], bool],
     return ", ".join(parts)
 
 
+def annotate(verdicts: list, specs: dict, out_dir: Path,
+             can_resume: Callable[[Path, object], bool]) -> list:
+    """The verdicts (:class:`plaiting.sweep.ledger.Verdict`) with each missing run's phrase
+    extended by :func:`in_flight` (``specs``: {name: RunSpec with digests})."""
+    import dataclasses
+
+    out = []
+    for v in verdicts:
+        more = in_flight(out_dir, specs[v.name], can_resume) if v.state == "missing" else None
+        if more:  # "no run file" names the finished file; the phrase says what is there
+            v = dataclasses.replace(v, why=f"{v.why.replace('; no run file', '')}; {more}")
+        out.append(v)
+    return out
+
+
 def _ago(s: float) -> str:
     return f"{s:.0f} s ago" if s < 90 else f"{s / 60:.0f} min ago" if s < 5400 \
         else f"{s / 3600:.1f} h ago"
@@ -131,5 +146,5 @@ def cost_left(n_left: int, n_running: int, entries: dict[str, dict]) -> str:
             f"{med / 60:.0f} min a run (one worker per core)")
 
 
-__all__ = ["writer_pid", "checkpoint_frames", "run_lengths", "in_flight", "median_wall_s",
-           "cost_left"]
+__all__ = ["writer_pid", "checkpoint_frames", "run_lengths", "in_flight", "annotate",
+           "median_wall_s", "cost_left"]

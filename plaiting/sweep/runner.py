@@ -360,24 +360,16 @@ def check_sweep(plan: SweepPlan, out_dir: str | Path, ledger: str | Path | None 
     ``plan`` against this code (see :func:`plaiting.sweep.ledger.classify`); runs nothing
     and writes nothing. ``detail``: a missing run's phrase also says what its files in the
     sweep folder show (being written, resumable from, :func:`plaiting.sweep.progress.in_flight`)."""
-    import dataclasses
-
     from plaiting.sweep.fingerprint import current_fingerprint
     from plaiting.sweep.ledger import classify
-    from plaiting.sweep.progress import in_flight
+    from plaiting.sweep.progress import annotate
 
     d = check_out_dir(out_dir)
     led = ledger_dir(plan, d, ledger)
     plan = _with_digests(plan)
     verdicts = classify(plan, led, d if d.is_dir() else None, current_fingerprint())
     if detail and d.is_dir():
-        specs = {r.name: r for r in plan.runs}
-        for i, v in enumerate(verdicts):
-            more = in_flight(d, specs[v.name], resumable) if v.state == "missing" else None
-            if more:
-                # "no run file" names the finished file; the phrase says what is there
-                why = v.why.replace("; no run file", "")
-                verdicts[i] = dataclasses.replace(v, why=f"{why}; {more}")
+        verdicts = annotate(verdicts, {r.name: r for r in plan.runs}, d, resumable)
     return led, verdicts
 
 
