@@ -156,6 +156,27 @@ def tilt_stats(t_s, deg, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
     return out
 
 
+def rows_regression(rows, xk: str, yk: str) -> dict:
+    """One figure of a set of runs against another, one point a run: ``rows`` dicts holding
+    ``xk`` and ``yk`` (None where a run lacks one). Returns n, Pearson r, p (its t test on
+    n - 2 dof), the least-squares slope and its SE; None for all but n with fewer than
+    three points or a side that does not vary."""
+    from scipy import stats
+
+    pts = [(r.get(xk), r.get(yk)) for r in rows]
+    pts = [(x, y) for x, y in pts if x is not None and y is not None]
+    out = {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
+    if len(pts) < 3:
+        return out
+    x, y = np.array(pts, float).T
+    if np.ptp(x) <= 1e-12 * np.abs(x).max() or np.ptp(y) <= 1e-12 * np.abs(y).max():
+        return out
+    res = stats.linregress(x, y)
+    out.update(r=float(res.rvalue), p=float(res.pvalue), slope=float(res.slope),
+               slope_se=float(res.stderr))
+    return out
+
+
 def mean_ci(values) -> dict:
     """Mean over the finite values, their std, and a 95 % t interval of the mean."""
     v = float_array(values)
@@ -223,4 +244,5 @@ def effects(groups_by_key: dict[str, list[dict]], stat: str = "abs_mean_deg") ->
 
 
 __all__ = ["DEFAULT_THRESHOLD_DEG", "DEFAULT_BLOCK_S", "STAT_LABELS", "tilt_stats",
-           "block_mean_se", "beyond_noise", "mean_ci", "group_stats", "effects", "t975"]
+           "block_mean_se", "beyond_noise", "mean_ci", "rows_regression", "group_stats",
+           "effects", "t975"]

@@ -28,7 +28,7 @@ import numpy as np
 
 from plaiting.analysis.bed_budget import TERMS, run_file_series, summarise
 from plaiting.analysis.tilt_companions import pooled_correlation
-from plaiting.analysis.tilt_stats import block_mean_se, mean_ci
+from plaiting.analysis.tilt_stats import block_mean_se, mean_ci, rows_regression
 from plaiting.jsonsafe import json_safe
 from plaiting.report.tilt_answer import _f
 from plaiting.scenario import stored_tables
@@ -171,7 +171,7 @@ def over_runs(budgets: list[dict]) -> dict:
                                  "runs": len(sl)}
     out["rigid_share"] = budgets[0]["budget"]["rigid_share"] if budgets else None
     out["tilt_vs_crossing_over_runs"] = across_runs(budgets)
-    out["against_pull_rate"] = {k: _regress(budgets, "pulled_m_per_s", k)
+    out["against_pull_rate"] = {k: rows_regression(budgets, "pulled_m_per_s", k)
                                 for k in ("rise_inner_share", "lift_inner_share",
                                           "crossing_fraction", "tilt_deg")}
     out["profile"] = profile_over_runs(budgets)
@@ -202,25 +202,6 @@ def crossing_fraction(b: dict) -> float | None:
     return tr / lift if tr is not None and lift else None
 
 
-def _regress(budgets: list[dict], xk: str, yk: str) -> dict:
-    """The runs' ``yk`` against their ``xk`` (one point a run): r, p (t test on n - 2 dof),
-    slope and its SE; Nones with fewer than three runs or a constant side."""
-    from scipy import stats
-
-    pts = [(b.get(xk), b.get(yk)) for b in budgets]
-    pts = [(x, y) for x, y in pts if x is not None and y is not None]
-    out = {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
-    if len(pts) < 3:
-        return out
-    x, y = np.array(pts, float).T
-    if np.ptp(x) <= 1e-12 * np.abs(x).max() or np.ptp(y) <= 1e-12 * np.abs(y).max():
-        return out
-    res = stats.linregress(x, y)
-    out.update(r=float(res.rvalue), p=float(res.pvalue), slope=float(res.slope),
-               slope_se=float(res.stderr))
-    return out
-
-
 def across_runs(budgets: list[dict]) -> dict:
     """Do the runs that carry more of their tow inward across the mid-line stand higher on
     the inner side? The run means' tilt against their crossing fraction
@@ -229,7 +210,7 @@ def across_runs(budgets: list[dict]) -> dict:
     settled crossing and its tilt), where the frame-by-frame link is the bed's response
     (``transfer_vs_tilt``). Forks of one state share part of their course, so the runs are
     not fully independent and p leans small."""
-    r = _regress(budgets, "crossing_fraction", "tilt_deg")
+    r = rows_regression(budgets, "crossing_fraction", "tilt_deg")
     return {"n": r["n"], "r": r["r"], "p": r["p"], "slope_deg": r["slope"],
             "slope_se_deg": r["slope_se"]}
 

@@ -65,7 +65,13 @@ import numpy as np
 
 from plaiting.analysis.pooled_effect import pooled_effect, seeds_for
 from plaiting.analysis.shared_trajectory import among_runs
-from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci, t975
+from plaiting.analysis.tilt_stats import (
+    block_mean_se,
+    float_array,
+    mean_ci,
+    rows_regression,
+    t975,
+)
 from plaiting.jsonsafe import json_safe
 from plaiting.report.tilt_answer import bend_wall_series
 
@@ -245,22 +251,9 @@ def _against(settings: list[dict], xk: str, yk: str) -> dict:
     {setting index: r, p, n}), so a link that one setting carries shows. Under level control
     V / U differs by setting (the controller answers the setting), so a setting's effect
     and the pull speed's are read apart here."""
-    from scipy import stats
-
-    def fit(rows):
-        pts = [(r[xk], r[yk]) for r in rows if r.get(xk) is not None and r.get(yk) is not None]
-        if len(pts) < 3:
-            return {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
-        x, y = np.array(pts, float).T
-        if np.ptp(x) <= 1e-12 * np.abs(x).max() or np.ptp(y) <= 1e-12 * np.abs(y).max():
-            return {"n": len(pts), "r": None, "p": None, "slope": None, "slope_se": None}
-        res = stats.linregress(x, y)
-        return {"n": len(pts), "r": float(res.rvalue), "p": float(res.pvalue),
-                "slope": float(res.slope), "slope_se": float(res.stderr)}
-
-    out = fit([r for s in settings for r in s["per_seed"]])
-    out["without"] = {s["index"]: {k: v for k, v in fit(
-        [r for t in settings if t is not s for r in t["per_seed"]]).items()
+    out = rows_regression([r for s in settings for r in s["per_seed"]], xk, yk)
+    out["without"] = {s["index"]: {k: v for k, v in rows_regression(
+        [r for t in settings if t is not s for r in t["per_seed"]], xk, yk).items()
         if k in ("n", "r", "p")} for s in settings}
     return out
 
