@@ -88,12 +88,12 @@ def zones(position: np.ndarray, geom: JBoxGeometry, slope: float, intercept_m: f
     return out
 
 
-def transitions(z0: np.ndarray, z1: np.ndarray) -> np.ndarray:
-    """(5, 5) counts of segments by (zone in the first frame, zone in the second); z0, z1
-    (S,) zones indexed by segment id (GONE where absent)."""
-    T = np.zeros((5, 5), np.int64)
-    np.add.at(T, (z0, z1), 1)
-    return T
+def transitions(z0: np.ndarray, z1: np.ndarray, n_zones: int = 5) -> np.ndarray:
+    """(n_zones, n_zones) counts of segments by (zone in the first frame, zone in the
+    second); z0, z1 (S,) zone codes < n_zones indexed by segment id (GONE, or the profile's
+    last code, where absent)."""
+    code = z0.astype(np.int64) * n_zones + z1
+    return np.bincount(code, minlength=n_zones * n_zones).reshape(n_zones, n_zones)
 
 
 def terms(T: np.ndarray) -> dict[str, int]:
@@ -169,8 +169,7 @@ def profile_terms(c0: np.ndarray, c1: np.ndarray, n_bins: int
     interval's two frames (S,) (:func:`bin_codes`): rise and lift net as the halves' are.
     The lateral flux across the edge after bin j (inner to outer) is then
     ``cumsum(rise - lift - dN)[j]``: the bins' own balance, with none through the walls."""
-    n = n_bins + 3
-    T = np.bincount(c0.astype(np.int64) * n + c1, minlength=n * n).reshape(n, n)
+    T = transitions(c0, c1, n_bins + 3)
     below, above, gone = n_bins, n_bins + 1, n_bins + 2
     j = np.arange(n_bins)
     rise = T[below, j] - T[j, below]
