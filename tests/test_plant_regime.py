@@ -141,6 +141,30 @@ def test_the_bed_budget_of_the_default_closes_on_the_puller(default_run):
     assert 0.30 < b["rise_inner_share"] < 0.47, b["rise_inner_share"]
 
 
+@pytest.mark.physics
+def test_a_ledger_entry_takes_the_budget_from_the_analysers_one_pass(default_run):
+    """The sweep asks the process analysers for ``bed_budget`` (one read of the frames, the
+    bed_tilt fit shared): the entry's series is the one read from the file again, and the
+    other metrics are as without it."""
+    import json
+    from types import SimpleNamespace
+
+    from plaiting.metrics import analyse_run
+    from plaiting.sweep.entry import build_entry
+
+    spec = SimpleNamespace(name="r", index=0, params={}, seed=1, overrides=[])
+    ana = ["bed_tilt", "inner_gap"]
+    plain, both = analyse_run(default_run, ana), analyse_run(default_run, [*ana, "bed_budget"])
+    a = json.loads(json.dumps(build_entry(spec, default_run, plain, ana, fingerprint=None)))
+    b = json.loads(json.dumps(build_entry(spec, default_run, both, ana, fingerprint=None)))
+    assert len(a["series"]["bed_budget"]["t_s"]) >= 6
+    assert b["series"]["bed_budget"] == a["series"]["bed_budget"]
+    for m in (a["metrics"], b["metrics"]):
+        m.pop("analysis_info", None)
+    assert b["metrics"] == a["metrics"]
+    assert both["bed_budget"]["summary"]["closure_m_per_s"] == 0.0
+
+
 def test_a_fork_can_move_the_nip_across_the_outlet():
     """puller.nip_offset_m on a fork of the shipped state: the nip (its anchor and the
     rope's far end) moves toward the outer wall, the rope is regripped at its distance

@@ -178,6 +178,67 @@ def profile_terms(c0: np.ndarray, c1: np.ndarray, n_bins: int
     return rise, lift, dn
 
 
+class BudgetTracker:
+    """:func:`budget_series` one frame at a time, for a loop that reads each frame once (the
+    process analysers', :mod:`.process`). Arguments as :func:`budget_series`'."""
+
+    def __init__(self, geom: JBoxGeometry, tow: TowShape, n_segments: int,
+                 section_m: float = 0.0, surface=mass_surface_line, n_bins: int = 6) -> None:
+        if n_bins < 2 or n_bins % 2:
+            raise ValueError(f"n_bins must be even and at least 2, not {n_bins}")
+        self.geom, self.tow, self.n, self.section_m = geom, tow, int(n_segments), section_m
+        self.surface, self.n_bins = surface, n_bins
+        self.prev: tuple | None = None
+        self.rows: list[tuple] = []
+        self.prof: list[np.ndarray] = []
+        self.worst = 0
+
+    def add(self, t: float, ids: np.ndarray, pos: np.ndarray, ang: np.ndarray,
+            fit: tuple | None = None) -> None:
+        """One frame: seg_id (n,), position (n, 2) m, angle (n,) rad; ``fit``, the frame's
+        surface as ``surface`` would give it, where the caller has it already."""
+        geom, nb = self.geom, self.n_bins
+        slope, intercept, deg, cols = fit if fit is not None else self.surface(
+            pos, ang, geom, self.tow)
+        z = np.full(self.n, GONE, np.int8)
+        c = np.full(self.n, nb + 2, np.int16)
+        ok = math.isfinite(slope)
+        if ok:
+            ids = np.asarray(ids, np.int64)
+            z[ids] = zones(pos, geom, slope, intercept, self.section_m, cols)
+            c[ids] = bin_codes(z[ids], pos[:, 0], geom, nb)
+        prev = self.prev
+        if prev is not None and prev[2] and ok:
+            d = terms(transitions(prev[1], z))
+            dn_i = int((z == INNER).sum() - (prev[1] == INNER).sum())
+            dn_o = int((z == OUTER).sum() - (prev[1] == OUTER).sum())
+            rise_b, lift_b, dn_b = profile_terms(prev[4], c, nb)
+            flux = np.cumsum(rise_b - lift_b - dn_b)
+            self.worst = max(
+                self.worst, abs(dn_i - (d["rise_inner"] - d["lift_inner"] - d["transfer"])),
+                abs(dn_o - (d["rise_outer"] - d["lift_outer"] + d["transfer"])),
+                abs(int(flux[-1])), abs(int(flux[nb // 2 - 1]) - d["transfer"]))
+            L, dt = self.tow.segment_length_m, float(t) - prev[0]
+            self.rows.append((float(t), *(d[k] * L / dt for k in TERMS), dn_i * L / dt,
+                              dn_o * L / dt, 0.5 * (prev[3] + deg), dt))
+            self.prof.append(np.concatenate([rise_b, lift_b, dn_b]))
+        self.prev = (float(t), z, ok, deg, c)
+
+    def series(self) -> dict:
+        """The series so far, as :func:`budget_series` returns them."""
+        nb, L = self.n_bins, self.tow.segment_length_m
+        R = np.array(self.rows, dtype=float).reshape(-1, 10)
+        P = np.array(self.prof, dtype=np.int64).reshape(-1, 3 * nb)
+        return {"t_s": R[:, 0], **{k: R[:, 1 + j] for j, k in enumerate(TERMS)},
+                "dn_inner": R[:, 6], "dn_outer": R[:, 7], "tilt_deg": R[:, 8],
+                "dt_s": R[:, 9],
+                "rise_bins": P[:, :nb], "lift_bins": P[:, nb: 2 * nb], "dn_bins": P[:, 2 * nb:],
+                "bin_edges_m": np.linspace(self.geom.a, self.geom.b, nb + 1),
+                "segment_length_m": float(L),
+                "section_m": float(self.section_m), "closure_m_per_s": self.worst * L,
+                "rigid_share": rigid_share(self.geom.a, self.geom.b)}
+
+
 def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
                   section_m: float = 0.0, surface=mass_surface_line,
                   n_bins: int = 6) -> dict:
@@ -204,47 +265,10 @@ def budget_series(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
     ``bin_edges_m`` (n_bins + 1,) and ``segment_length_m`` to turn counts into m/s
     (:func:`profile`).
     """
-    if n_bins < 2 or n_bins % 2:
-        raise ValueError(f"n_bins must be even and at least 2, not {n_bins}")
-    L = tow.segment_length_m
-    prev = None
-    rows: list[tuple] = []
-    prof: list[np.ndarray] = []
-    worst = 0.0
+    tracker = BudgetTracker(geom, tow, n_segments, section_m, surface, n_bins)
     for t, ids, pos, ang in frames:
-        slope, intercept, deg, cols = surface(pos, ang, geom, tow)
-        z = np.full(n_segments, GONE, np.int8)
-        c = np.full(n_segments, n_bins + 2, np.int16)
-        ok = math.isfinite(slope)
-        if ok:
-            ids = np.asarray(ids, np.int64)
-            z[ids] = zones(pos, geom, slope, intercept, section_m, cols)
-            c[ids] = bin_codes(z[ids], pos[:, 0], geom, n_bins)
-        if prev is not None and prev[2] and ok:
-            T = transitions(prev[1], z)
-            d = terms(T)
-            dn_i = int((z == INNER).sum() - (prev[1] == INNER).sum())
-            dn_o = int((z == OUTER).sum() - (prev[1] == OUTER).sum())
-            rise_b, lift_b, dn_b = profile_terms(prev[4], c, n_bins)
-            flux = np.cumsum(rise_b - lift_b - dn_b)
-            worst = max(worst, abs(dn_i - (d["rise_inner"] - d["lift_inner"] - d["transfer"])),
-                        abs(dn_o - (d["rise_outer"] - d["lift_outer"] + d["transfer"])),
-                        abs(int(flux[-1])), abs(int(flux[n_bins // 2 - 1]) - d["transfer"]))
-            dt = float(t) - prev[0]
-            rows.append((float(t), *(d[k] * L / dt for k in TERMS), dn_i * L / dt,
-                         dn_o * L / dt, 0.5 * (prev[3] + deg), dt))
-            prof.append(np.concatenate([rise_b, lift_b, dn_b]))
-        prev = (float(t), z, ok, deg, c)
-    R = np.array(rows, dtype=float).reshape(-1, 10)
-    P = np.array(prof, dtype=np.int64).reshape(-1, 3 * n_bins)
-    return {"t_s": R[:, 0], **{k: R[:, 1 + j] for j, k in enumerate(TERMS)},
-            "dn_inner": R[:, 6], "dn_outer": R[:, 7], "tilt_deg": R[:, 8], "dt_s": R[:, 9],
-            "rise_bins": P[:, :n_bins], "lift_bins": P[:, n_bins: 2 * n_bins],
-            "dn_bins": P[:, 2 * n_bins:],
-            "bin_edges_m": np.linspace(geom.a, geom.b, n_bins + 1),
-            "segment_length_m": float(L),
-            "section_m": float(section_m), "closure_m_per_s": worst * L,
-            "rigid_share": rigid_share(geom.a, geom.b)}
+        tracker.add(t, ids, pos, ang)
+    return tracker.series()
 
 
 def rigid_profile(edges_m: np.ndarray) -> np.ndarray:
@@ -336,6 +360,14 @@ def bed_budget(frames, geom: JBoxGeometry, tow: TowShape, n_segments: int,
                      block_s=block_s)
 
 
+def run_summary(series: dict, from_s: float | None = None) -> dict:
+    """:func:`summarise` over the intervals from ``from_s`` (None: all), without its
+    per-interval arrays: what ``jbox analyse --only bed_budget`` prints beside the series."""
+    lo = -math.inf if from_s is None else float(from_s)
+    out = {k: v for k, v in summarise(series, lo).items() if not isinstance(v, np.ndarray)}
+    return {**out, "from_s": from_s}
+
+
 def as_lists(series: dict) -> dict:
     """:func:`budget_series`' output as plain lists (NaN as None), for a ledger entry."""
     from plaiting.jsonsafe import json_safe
@@ -389,5 +421,5 @@ __all__ = ["BELOW", "INNER", "OUTER", "ABOVE", "GONE", "ZONES", "TERMS", "SERIES
            "PROFILE_SERIES", "rigid_share", "rigid_profile", "zones", "transitions", "terms",
            "bin_codes", "profile_terms", "profile", "mass_surface_line", "mass_surface_columns",
            "SURFACES",
-           "budget_series", "summarise", "bed_budget", "as_lists", "run_file_series",
-           "transfer_vs_tilt"]
+           "BudgetTracker", "budget_series", "summarise", "bed_budget", "run_summary",
+           "as_lists", "run_file_series", "transfer_vs_tilt"]

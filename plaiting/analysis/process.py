@@ -27,6 +27,10 @@ and, only when named in ``only`` (``jbox analyse --only fields``; a grid is larg
 
     fields             coarse-grained bulk density and velocity on a grid over the box,
                        averaged after the fill (Gaussian kernel, see fields.py)
+    bed_budget         the outlet bed's rise, lift and mid-line crossing by half
+                       (bed_budget.py): ``series`` over every frame interval (what a ledger
+                       entry keeps) and ``summary`` from the fill's end, on the same
+                       mass-surface fit bed_tilt makes (read and fitted once)
 
 Every number is finite or None; an object whose headline values are None carries a ``reason``
 (a single value the run does not have: ``<key>_reason`` beside it). A run with no outlet bed
@@ -48,6 +52,7 @@ from plaiting.geometry import AS_BUILT, JBoxGeometry
 from plaiting.jsonsafe import json_safe
 from plaiting.scenario import stored_tables
 
+from .bed_budget import BudgetTracker, run_summary
 from .bed_mass_tilt import mass_tilt_frame, summarise_mass_tilt
 from .bed_order import (
     LiftTracker,
@@ -75,7 +80,7 @@ from .tension import tension
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
              "density_profile", "stress", "bend_displacement", "pillowing", "tension",
              "level_hold")
-OPTIONAL_ANALYSERS = ("fields",)  # run only when asked for by name
+OPTIONAL_ANALYSERS = ("fields", "bed_budget")  # run only when asked for by name
 MIN_ORDER = 20  # segments a bed (or inlet section) needs for its order to count
 LATE_FRACTION = 0.2  # density and stress average over the last 20 % of the run's frames
 SETTLE_FRACTION = 0.5  # scrumple: a sweep's tow is measured half a sweep after it ends
@@ -170,6 +175,8 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
 
     # which frames feed which analyser
     need_tilt = bool(want & {"bed_tilt", "inner_gap", "pillowing", "layer_order", "tension"})
+    budget = (BudgetTracker(geom, tow, len(laid)) if "bed_budget" in want and nf
+              else None)
     times = frames.time[:nf] if nf else np.zeros(0)
     late_from = times[-1] - LATE_FRACTION * (times[-1] - times[0]) if nf else 0.0
     sweeps: dict[int, list[int]] = defaultdict(list)
@@ -225,7 +232,7 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         cost["read"] += time.perf_counter() - t0
         pos, ang, ids = fr["position"], fr["angle"], fr["seg_id"]
         tilt["t"][k] = fr["t"]
-        bt = None
+        bt, mt = None, None
         if need_tilt and len(ids):
             t0 = time.perf_counter()
             bt = bed_tilt_frame(pos, ang, geom, tow)
@@ -235,6 +242,11 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                 mass["deg"][k], mass["domed"][k] = mt["deg"], mt["deg_domed"]
                 mass["h"][k], mass["dome"][k] = mt["height_m"], mt["dome_m"]
             cost["bed_tilt"] += time.perf_counter() - t0
+        if budget is not None:
+            t0 = time.perf_counter()
+            budget.add(fr["t"], ids, pos, ang, None if mt is None else (
+                mt["slope"], mt["intercept_m"], mt["deg"], None))  # the same fit, made once
+            cost["bed_budget"] += time.perf_counter() - t0
         if "inner_gap" in want and len(ids):
             t0 = time.perf_counter()
             h_in = bt["intercept_m"] + bt["slope"] * geom.a if bt is not None else float("nan")
@@ -406,6 +418,13 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         out["level_hold"] = _level_hold(f, feed)
     if fields is not None:
         out["fields"] = fields.result()
+    if "bed_budget" in want:
+        if budget is None:
+            out["bed_budget"] = null_result("run recorded no frames", ("summary",))
+        else:
+            ser = {**budget.series(), "surface": "line"}
+            t_fill = fill_end_s(f, pulled) if len(pulled) else None
+            out["bed_budget"] = {"series": ser, "summary": run_summary(ser, t_fill)}
     out["analysis_info"] = {
         "wall_s": time.perf_counter() - t_start,
         "n_frames": int(nf),

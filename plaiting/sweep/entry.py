@@ -198,8 +198,10 @@ def build_entry(spec, run_path: str | Path, metrics: dict, analyses: list[str], 
     """The ledger entry of the complete run file at ``run_path`` (see the module docstring).
 
     ``spec``: the run's :class:`~plaiting.sweep.plan.RunSpec`; ``metrics``: its
-    ``analyse_run`` result; ``fingerprint``: of the code that made the run (None: unknown,
-    said in ``fingerprint_note``).
+    ``analyse_run`` result (with ``bed_budget`` among them its budget series is taken from
+    there, without it read from the file again; either way not kept in ``metrics``);
+    ``fingerprint``: of the code that made the run (None: unknown, said in
+    ``fingerprint_note``).
     """
     import json
 
@@ -219,7 +221,11 @@ def build_entry(spec, run_path: str | Path, metrics: dict, analyses: list[str], 
         kept, series = split_series(metrics)
         series["frames"] = frame_series(f)
         series.update(_tables(f))
-        series["bed_budget"] = as_lists(run_file_series(f))
+        # the process analysers' one-pass budget where the metrics carry it, else the frames
+        budget = kept.pop("bed_budget", None)
+        series["bed_budget"] = as_lists(
+            budget["series"] if isinstance(budget, dict) and budget.get("series") is not None
+            else run_file_series(f))
         run = metrics.get("run") or {}
         entry = {
             "ledger_version": LEDGER_VERSION,

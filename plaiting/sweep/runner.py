@@ -222,7 +222,7 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
         row["wall_s"] = _file_attrs(path)["wall_s"]
         if row["status"] != "complete":
             raise RuntimeError(f"run ended {row['status']}: {_file_attrs(path)['stop_reason']}")
-        metrics = analyse_run(path, analyses)
+        metrics = analyse_run(path, [*analyses, "bed_budget"])  # the budget in the same pass
         if mode == "run":
             fp, note = current_fingerprint(), ""
         else:  # a file made earlier: its code is known only if it is this code
