@@ -147,6 +147,36 @@ def test_among_runs_by_hand():
     assert among_runs([("v", 1, 1.0), ("v", 2, 2.0)], "b")["effects"]["v"]["mean"] is None
 
 
+def test_among_runs_at_equal_covariate_removes_what_the_covariate_carries():
+    """A setting that changes nothing itself but pulls slower (x 0.6 against 1.0) under
+    y = -4 x + seed + noise: without the covariate its effect is ~ +1.6 and its interval
+    misses zero most of the time; with it, the effect's interval covers 0 and the slope's
+    covers -4 about 95 % of the time, and the slope's dof is one fewer."""
+    rng = np.random.default_rng(21)
+    n_draws, hit_eff, hit_slope, biased = 600, 0, 0, 0
+    for _ in range(n_draws):
+        seeds = rng.normal(0.0, 1.0, 4)
+        runs = []
+        for k, x0 in (("b", 1.0), ("v", 0.6), ("w", 1.0)):
+            for sd in range(4):
+                x = x0 + rng.normal(0.0, 0.08)
+                runs.append((k, sd, -4.0 * x + seeds[sd] + rng.normal(0.0, 0.3), x))
+        plain = among_runs([r[:3] for r in runs], "b")
+        at = among_runs(runs, "b", covariate=True)
+        assert at["dof"] == plain["dof"] - 1 == 12 - 3 - 3 - 1
+        e, g = at["effects"]["v"], at["covariate"]
+        hit_eff += e["ci_low"] <= 0.0 <= e["ci_high"]
+        hit_slope += g["ci_low"] <= -4.0 <= g["ci_high"]
+        biased += plain["effects"]["v"]["ci_low"] > 0.0
+    assert 0.92 < hit_eff / n_draws < 0.98
+    assert 0.92 < hit_slope / n_draws < 0.98
+    assert biased / n_draws > 0.8
+    # a run without the covariate is left out; a covariate that does not vary gives none
+    one = among_runs([("b", 1, 1.0, 1.0), ("b", 2, 2.0, 1.0), ("v", 1, 3.0, 1.0),
+                      ("v", 2, 5.0, 1.0), ("v", 3, 9.0, None)], "b", covariate=True)
+    assert one["covariate"] is None and math.isclose(one["effects"]["v"]["mean"], 2.5)
+
+
 def _two_way_draws(rng, sds: dict, n_seeds: int, n_draws: int, seed_sd: float = 1.0):
     """among_runs over settings x seeds with a seed effect and each setting's own sd."""
     for _ in range(n_draws):

@@ -276,6 +276,14 @@ def test_each_runs_tilt_is_set_against_its_pull_speed(tmp_path):
     assert a["n"] == 12 and a["r"] < -0.8
     assert abs(a["slope"] + 4.0) < 3 * a["slope_se"]
     assert set(a["without"]) == {0, 1, 2} and a["without"][2]["n"] == 8
+    # the slow setting lays nothing differently: its effect is its pull speed's, and at
+    # equal V / U it goes (the slope's interval holds the -4 put in)
+    q = res["at_equal_v_over_u"]["mean_deg"]
+    g, e = q["per_unit_v_over_u"], q["effects"][2]
+    assert g["ci_low"] < -4.0 < g["ci_high"]
+    assert e["ci_low"] < 0.0 < e["ci_high"]
+    assert abs(e["mean"]) < abs(res["settings"][2]["against_baseline"]["mean_deg"]["mean"])
     from plaiting.report.variant_tables import markdown
 
     assert "mean tilt against V / U" in markdown(res)
+    assert "At equal V / U (mean tilt" in markdown(res)

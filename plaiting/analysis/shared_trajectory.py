@@ -187,7 +187,8 @@ def over_runs(series: list[tuple], block_s: float = 5.0,
             "spread": spread_by_block(t, X, block_s)}
 
 
-def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
+def among_runs(runs: list[tuple], baseline, by_seed: bool = True,
+               covariate: bool = False) -> dict:
     """Each setting's effect against the baseline from the spread among runs.
 
     runs: (setting, seed, value) per run, every run over the same window of one shared
@@ -203,15 +204,27 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
     {setting: {"mean", "se", "ci_low", "ci_high", "n", "n_baseline", "dof"}}, mean = mu_setting -
     mu_baseline, se from s2 (X'X)^-1, a t interval on ``dof``. None where the baseline has
     no run or the setting is not connected to it.
+
+    ``covariate``: runs are (setting, seed, value, x), and the model gains ``+ gamma (x -
+    mean x)`` (a run without a finite x is left out): the effects are then at equal x, and
+    ``covariate`` gives gamma with its SE and t interval. Where x is what a setting changes
+    (a controller's answer to it), that reads the setting apart from x only as far as gamma
+    is one line shared by every setting, which the runs within each setting fix.
     """
     from scipy.stats import f as f_dist
 
-    rows = [(k, sd, float(v)) for k, sd, v in runs
-            if v is not None and math.isfinite(float(v))]
+    def finite(v) -> bool:
+        return v is not None and math.isfinite(float(v))
+
+    rows = [(r[0], r[1], float(r[2])) for r in runs
+            if finite(r[2]) and (not covariate or finite(r[3]))]
+    xs = np.array([float(r[3]) for r in runs if finite(r[2]) and finite(r[3])]) \
+        if covariate else None
     settings = list(dict.fromkeys(k for k, _, _ in rows))
     seeds = list(dict.fromkeys(sd for _, sd, _ in rows)) if by_seed else []
     out = {"s2": None, "dof": None, "seed_f": None, "seed_p": None, "by_setting": {},
-           "equal_noise_chi2": None, "equal_noise_p": None, "effects": {}}
+           "equal_noise_chi2": None, "equal_noise_p": None, "effects": {},
+           "covariate": None}
     if not rows:
         return out
     y = np.array([v for _, _, v in rows])
@@ -220,6 +233,8 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
         cols = [[1.0 if k == s else 0.0 for k, _, _ in rows] for s in settings]
         if with_seeds:  # seed contrasts against the first seed
             cols += [[1.0 if sd == s else 0.0 for _, sd, _ in rows] for s in seeds[1:]]
+        if xs is not None:  # last column: the covariate, centred
+            cols.append(list(xs - xs.mean()))
         return np.array(cols).T
 
     def fit(X: np.ndarray):
@@ -240,6 +255,10 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True) -> dict:
             out["seed_p"] = float(f_dist.sf(out["seed_f"], df_seed, dof))
     out.update(noise_by_setting([k for k, _, _ in rows], y - X @ beta, X))
     cov = np.linalg.pinv(X.T @ X)
+    if xs is not None and s2 is not None and np.ptp(xs) > 0:
+        g, se = float(beta[-1]), math.sqrt(max(0.0, float(cov[-1, -1])) * s2)
+        out["covariate"] = {"slope": g, "se": se, "ci_low": g - t975(dof) * se,
+                            "ci_high": g + t975(dof) * se}
     n_of = {k: sum(1 for kk, _, _ in rows if kk == k) for k in settings}
     for j, k in enumerate(settings):
         if k == baseline:

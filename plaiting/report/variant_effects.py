@@ -41,6 +41,12 @@ on the share beyond 5 degrees, from the reported interval: ``reduces`` / ``raise
 excludes zero, ``no effect of that size`` when it lies within +-1 degree (+-5 points), else
 ``unresolved`` with the seeds a 1 degree (5 %) half-width would need at the noise seen.
 
+Under level control each setting pulls at its own V / U (the controller answers it), so
+``against_v_over_u`` sets every run's figure against its V / U, and ``at_equal_v_over_u``
+gives each effect at equal V / U: the among-runs model with one line in V / U shared by all
+settings, its slope fixed by the runs within each setting (an assumption: a setting could
+change how the pull speed acts).
+
 Over all runs: whether they share a trajectory (F of 5 s blocks against the residual of
 runs x blocks) and their mean tilt with that trajectory's time noise in its error, beside
 the interval that assumes the runs share nothing (``shared_trajectory``).
@@ -323,13 +329,20 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
               for st in BUDGET_STATS}
     against_v = {st: _against(settings, "v_over_u", st) for st in ("mean_deg", "abs_mean_deg",
                                                                  "frac_beyond")}
+    # the same effects at equal V / U: setting + seed + one line in V / U over all runs
+    at_v = {}
+    for st in ("mean_deg", "abs_mean_deg", "frac_beyond"):
+        a = among_runs([(i, seed, r[st], r["v_over_u"]) for i, k in enumerate(points)
+                        for seed, r in by_point[k]["runs"].items()], baseline, covariate=True)
+        at_v[st] = {"effects": a["effects"], "per_unit_v_over_u": a["covariate"],
+                    "dof": a["dof"]}
     walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
     left = len(runs) - len(done)
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
             "shared_trajectory": shared_trajectory(settings), "among_min_dof": AMONG_MIN_DOF,
-            "against_v_over_u": against_v,
+            "against_v_over_u": against_v, "at_equal_v_over_u": at_v,
             "budget": {st: {"effects": budget[st]["effects"], "dof": budget[st]["dof"],
                             "n_runs": sum(r[st] is not None for s in settings
                                           for r in s["per_seed"]),

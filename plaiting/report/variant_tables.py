@@ -117,6 +117,15 @@ def pull_speed_lines(res: dict) -> list[str]:
         out.append(f"Over runs, {name} against V / U (the level loop sets it, and it "
                    f"differs by setting): r {a['r']:+.2f} (p {a['p']:.2g}, {a['n']} runs), "
                    f"{a['slope']:+.2f} ± {a['slope_se']:.2f}° per unit of V / U{tail}.")
+        q = (res.get("at_equal_v_over_u") or {}).get(st) or {}
+        g, eff = q.get("per_unit_v_over_u"), q.get("effects") or {}
+        parts = "; ".join(f"{labels.get(int(k), k)} {_ci(e, '{:+.2f}')}°"
+                          for k, e in eff.items() if e.get("ci_low") is not None)
+        if g and parts:
+            out.append(f"At equal V / U ({name}; setting + seed + one line in V / U for all "
+                       f"settings, {q['dof']} dof; {g['slope']:+.2f}° per unit, "
+                       f"{g['ci_low']:+.2f} to {g['ci_high']:+.2f}): {parts}. It assumes "
+                       "the pull speed acts alike under every setting.")
     return out
 
 
