@@ -113,7 +113,7 @@ def test_the_graph_sees_known_edges():
     g = import_graph()
     assert "dem.chain" in g["dem.world"]
     assert "plaiting.analysis.common" in g["plaiting.analysis.bed_tilt"]  # relative import
-    assert "plaiting.metrics" in g["plaiting.sweep.runner"]
+    assert "plaiting.metrics" in g["plaiting.sweep.task"]
     assert "plaiting.validation.janssen" in g["plaiting.validation.deep_column"]
 
 
@@ -136,7 +136,7 @@ def test_no_import_from_a_lower_floor_to_a_higher_one():
 def test_every_reader_of_metrics_uses_the_one_entry_point():
     g = import_graph()
     users = {"plaiting.api", "plaiting.cli", "plaiting.report.run_pages",
-             "plaiting.report.sweep_sources", "plaiting.sweep.runner", "plaiting.bench.forks"}
+             "plaiting.report.sweep_sources", "plaiting.sweep.task", "plaiting.bench.forks"}
     assert {m for m in users if "plaiting.metrics" in g[m]} == users
     assert "plaiting.cli" not in g["plaiting.api"]  # the API needs no command to analyse
 

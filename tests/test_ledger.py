@@ -405,7 +405,7 @@ def test_a_run_killed_mid_sweep_goes_on_from_its_checkpoint(tmp_path):
     import dataclasses
     import signal as _signal
 
-    from plaiting.sweep.runner import resumable, run_one
+    from plaiting.sweep.task import resumable, run_one
 
     d = tmp_path
     plan = _plan(d, sim=2.0)
@@ -484,7 +484,7 @@ def test_a_task_asks_the_ledger_again_when_it_starts(sweep):
     """A task planned as 'run' whose run was entered since (a worker Dask restarted, another
     sweep on the folder) reads the entry back instead of running it again; with the entry
     gone but its complete run file there, it enters the file without running."""
-    from plaiting.sweep.runner import run_one
+    from plaiting.sweep.task import run_one
 
     d, out, led, _ = sweep
     plan = _planned(d)
@@ -503,7 +503,7 @@ def test_a_task_asks_the_ledger_again_when_it_starts(sweep):
 def test_a_task_never_deletes_a_run_another_process_is_writing(sweep):
     """A task whose run is being written by another process (it holds the writer lock) fails
     its row, naming that process, and leaves the other's files alone."""
-    from plaiting.sweep.runner import run_one
+    from plaiting.sweep.task import run_one
 
     d, out, led, _ = sweep
     plan = _planned(d)

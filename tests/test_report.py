@@ -22,7 +22,8 @@ from plaiting.analysis.tilt_stats import effects, group_stats, mean_ci, t975, ti
 from plaiting.errors import InputError
 from plaiting.report.cli import write_report
 from plaiting.sweep.plan import load_sweep
-from plaiting.sweep.runner import _write_plan, run_one, write_summary
+from plaiting.sweep.runner import _write_plan, write_summary
+from plaiting.sweep.task import run_one
 from tests.conftest import SMALL
 
 SWEEP = """

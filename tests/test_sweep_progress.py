@@ -9,7 +9,7 @@ import sys
 from types import SimpleNamespace
 
 from plaiting.sweep.progress import cost_left, in_flight, median_wall_s, writer_pid
-from plaiting.sweep.runner import resumable
+from plaiting.sweep.task import resumable
 
 R = SimpleNamespace(name="r", scenario_toml="", scenario_sha256="", seed=1)
 

@@ -81,7 +81,7 @@ def in_flight(out_dir: Path, spec, can_resume: Callable[[Path, object], bool],
     None when it has left none there. E.g. ``'being written (process 4711), resumable from
     20 of 60 s, written 1 min ago'``. A run no process is writing is judged by
     ``can_resume(run_path, spec)``, the sweep's own test
-    (:func:`plaiting.sweep.runner.resumable`); one being written is not opened."""
+    (:func:`plaiting.sweep.task.resumable`); one being written is not opened."""
     run = Path(out_dir) / f"{spec.name}.h5"
     partial = Path(str(run) + ".partial")
     pid, frames = writer_pid(run), checkpoint_frames(run)
