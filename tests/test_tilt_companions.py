@@ -188,7 +188,7 @@ def test_tilt_answer_arguments_are_refused_in_one_line(tmp_path, capsys):
 
     for argv, said in (([str(tmp_path / "r.h5@3")], "RUN.h5@T0:T1"),
                        ([str(tmp_path / "r.h5@3:9")], "does not exist"),
-                       ([], "runs:"),
+                       ([], "(runs)"),
                        (["--ledger", str(tmp_path / "nope")], "--ledger:")):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip()

@@ -30,6 +30,7 @@ from plaiting.analysis.bed_budget import TERMS, run_file_series, summarise
 from plaiting.analysis.tilt_companions import pooled_correlation
 from plaiting.analysis.tilt_stats import block_mean_se, mean_ci, rows_regression
 from plaiting.jsonsafe import json_safe
+from plaiting.report.run_windows import add_window_args, run_windows
 from plaiting.report.tilt_answer import _f
 from plaiting.scenario import stored_tables
 
@@ -309,14 +310,7 @@ def profile_lines(pr: dict | None) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plaiting.report.bed_budget",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="*", metavar="RUN.h5[@T0:T1]",
-                    help="complete run files, each over its own window RUN.h5@T0:T1 (s) or "
-                    "over --from/--to")
-    ap.add_argument("--ledger", default=None,
-                    help="also every entry of this results ledger that carries the budget")
-    ap.add_argument("--from", dest="t_from", type=float, default=None,
-                    help="window start (s; default: the fill's end)")
-    ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
+    add_window_args(ap, "also every entry of this results ledger that carries the budget")
     ap.add_argument("--section", type=float, default=0.0,
                     help="the bed's bottom, m above the bend's end (default 0)")
     ap.add_argument("--surface", default="line", choices=("line", "columns"),
@@ -326,31 +320,24 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from dem.io.reader import RunFileError
     from plaiting.errors import InputError
-    from plaiting.report.lever_check import parse_run_window
 
     if a.section < 0:
         print("error: --section: must be 0 or more (m above the bend's end)", file=sys.stderr)
-        return 2
-    if not a.runs and not a.ledger:
-        print("error: runs: give run files or --ledger DIR (a sweep's results ledger)",
-              file=sys.stderr)
         return 2
     if a.ledger and (a.section != 0 or a.surface != "line"):
         print("error: --section/--surface: a ledger entry holds the budget at the bend's end "
               "under the fitted line only; give run files for another", file=sys.stderr)
         return 2
     budgets = []
-    for text in a.runs:
-        try:
-            path, t0, t1 = (parse_run_window(text, "RUN.h5@T0:T1") if "@" in text
-                            else (text, a.t_from, a.t_to))
+    try:
+        for path, t0, t1 in run_windows(a):
             budgets.append(run_budget(path, t0, t1, a.section, a.surface))
-        except InputError as exc:
-            print(exc.line(), file=sys.stderr)
-            return 2
-        except RunFileError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+    except InputError as exc:
+        print(exc.line(), file=sys.stderr)
+        return 2
+    except RunFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     notes = []
     if a.ledger:
         try:

@@ -52,7 +52,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 
 import numpy as np
@@ -60,6 +59,7 @@ import numpy as np
 from plaiting.analysis.tilt_stats import block_mean_se
 from plaiting.errors import InputError
 from plaiting.jsonsafe import json_safe
+from plaiting.report.run_windows import parse_run_window
 
 Z975 = 1.959963984540054
 BLOCK_S = 5.0
@@ -78,23 +78,6 @@ TOLERANCES = {
     "bend_outer_N": (0.15, "rel", "N"),
 }
 DENSITY_EVERY = 4  # bottom density from every 4th frame of the window (a full read per frame)
-
-
-def parse_run_window(text: str, where: str) -> tuple[str, float, float]:
-    """``RUN.h5@T0:T1`` -> (path, t0, t1); an InputError naming ``where`` otherwise."""
-    path, sep, win = text.rpartition("@")
-    if not sep:
-        raise InputError(f"'{text}' has no window", where, "write RUN.h5@T0:T1 (seconds)")
-    try:
-        t0, t1 = (float(x) for x in win.split(":"))
-    except ValueError:
-        raise InputError(f"'{win}' is not a window T0:T1", where,
-                         "write RUN.h5@T0:T1 with two numbers (seconds)") from None
-    if not t1 > t0:
-        raise InputError(f"the window {win} ends before it starts", where, "give T0 < T1")
-    if not os.path.exists(path):
-        raise InputError(f"{path} does not exist", where, "give a complete run file (RUN.h5)")
-    return path, t0, t1
 
 
 def _block(t: np.ndarray, v: np.ndarray) -> dict:

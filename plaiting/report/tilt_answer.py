@@ -48,6 +48,7 @@ from plaiting.analysis.tilt_companions import (
 )
 from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
 from plaiting.jsonsafe import json_safe
+from plaiting.report.run_windows import add_window_args, run_windows
 from plaiting.scenario import stored_tables
 
 THRESHOLD_DEG = 5.0
@@ -358,40 +359,22 @@ def markdown(answers: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plaiting.report.tilt_answer",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="*", metavar="RUN.h5[@T0:T1]",
-                    help="complete run files, each with its own window RUN.h5@T0:T1 (s) or "
-                    "over --from/--to")
-    ap.add_argument("--ledger", default=None,
-                    help="also every complete entry of this results ledger (no run file read)")
+    add_window_args(ap, "also every complete entry of this results ledger (no run file read)")
     ap.add_argument("--include-stale", action="store_true",
                     help="with --ledger: count entries made by code with another fingerprint")
-    ap.add_argument("--from", dest="t_from", type=float, default=None,
-                    help="window start (s; default: the fill's end)")
-    ap.add_argument("--to", dest="t_to", type=float, default=None, help="window end (s)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
-    if not a.runs and not a.ledger:
-        print("error: runs: give run files or --ledger DIR (a sweep's results ledger)",
-              file=sys.stderr)
-        return 2
     if a.ledger and not Path(a.ledger).is_dir():
         print(f"error: --ledger: {a.ledger} is not a folder; give a sweep's results ledger "
               "(results/<sweep>/)", file=sys.stderr)
         return 2
     from plaiting.errors import InputError
-    from plaiting.report.lever_check import parse_run_window
 
-    answers = []
-    for text in a.runs:
-        if "@" in text:
-            try:
-                path, t0, t1 = parse_run_window(text, "RUN.h5@T0:T1")
-            except InputError as exc:
-                print(exc.line(), file=sys.stderr)
-                return 2
-            answers.append(run_answer(path, t0, t1))
-        else:
-            answers.append(run_answer(text, a.t_from, a.t_to))
+    try:
+        answers = [run_answer(path, t0, t1) for path, t0, t1 in run_windows(a)]
+    except InputError as exc:
+        print(exc.line(), file=sys.stderr)
+        return 2
     if a.ledger:
         answers += ledger_answers(a.ledger, a.t_from, a.t_to, a.include_stale)
     if a.json:
