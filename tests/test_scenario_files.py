@@ -29,6 +29,22 @@ def test_shipped_scenario_compiles(path):
     assert again == m.scenario
 
 
+SWEEPS = sorted(glob.glob(os.path.join(ROOT, "scenarios", "sweeps", "*.toml")))
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=[os.path.basename(p) for p in SWEEPS])
+def test_shipped_sweep_plans_every_run(path):
+    """Every shipped sweep file validates with every run's scenario, and keeps its ledger in
+    the project's results folder; each run's settings are its own (no two runs alike)."""
+    from plaiting.sweep.plan import load_sweep
+
+    plan = load_sweep(path, validate_runs=True)
+    assert plan.runs
+    assert os.path.dirname(os.path.abspath(plan.ledger)) == os.path.join(ROOT, "results")
+    keys = {(tuple(sorted(r.params.items())), r.seed) for r in plan.runs}
+    assert len(keys) == len(plan.runs)
+
+
 def test_base_merges_over_the_base(tmp_path):
     (tmp_path / "base.toml").write_text("[run]\nsim_time_s = 5.0\nseed = 3\n")
     (tmp_path / "v.toml").write_text('base = "base.toml"\n[run]\nseed = 4\n')
