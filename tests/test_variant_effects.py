@@ -149,7 +149,35 @@ def test_the_sweep_page_of_a_list_ledger_carries_the_paired_answer(tmp_path):
     d = rep["variant_effects"]["settings"][1]["against_baseline"]["abs_mean_deg"]
     assert d["verdict"] == "reduces" and d["n"] == 3
     assert any("paired by seed" in line and "reduces" in line for line in rep["summary"])
-    assert "Each setting against the baseline" in (tmp_path / "rep" / "index.html").read_text()
+    page = (tmp_path / "rep" / "index.html").read_text()
+    assert "Each setting against the baseline" in page
+    assert "data-file='setting_effects.png'" in page and (tmp_path / "rep" /
+                                                          "setting_effects.png").exists()
+
+
+def test_the_effect_figure_draws_each_settings_interval(tmp_path, capsys):
+    """The figure's intervals are the report's own (among runs, and at equal V / U where the
+    runs' V / U differ); the command writes the PNG and refuses a folder that is not there."""
+    from plaiting.report.effect_figure import intervals, main
+
+    rng = np.random.default_rng(5)
+    s, nip = {}, {}
+    for seed in (1, 2, 3):
+        for dwell in (0.0, 0.4):
+            nip[(dwell, seed)] = 0.5 * (1.0 + rng.normal(0.0, 0.05))
+            s[(dwell, seed)] = 4.0 * seed - 2.0 * dwell + _wiggle(seed + int(10 * dwell))
+    led = _ledger(tmp_path / "led", s, T, nip=nip)
+    res = variant_effects(led, from_s=5.0)
+    (row,) = intervals(res, "abs_mean_deg")
+    assert row["among"]["ci_low"] == res["settings"][1]["against_baseline"]["abs_mean_deg"][
+        "ci_low"]
+    assert row["at_v"]["ci_low"] < row["at_v"]["mean"] < row["at_v"]["ci_high"]
+    png = tmp_path / "e.png"
+    assert main([str(led), "--from", "5", "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main([str(led), "-o", str(tmp_path / "nope" / "e.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: -o") and "\n" not in err
 
 
 def test_runs_sharing_a_trajectory_take_their_noise_from_the_spread_among_runs(tmp_path):

@@ -221,11 +221,14 @@ def _ci_text(s: dict, digits: int = 3, pct: bool = False) -> str:
 
 
 def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
-                     sections: list, summary: list) -> dict | None:
+                     sections: list, summary: list, out: Path, figs: list) -> dict | None:
     """A list-mode ledger's settings against its baseline, paired by seed
-    (:mod:`plaiting.report.variant_effects`): a section, a summary line per setting."""
+    (:mod:`plaiting.report.variant_effects`): a section with the effects' figure
+    (:mod:`plaiting.report.effect_figure`, written to ``out``), a summary line per
+    setting."""
     if ledger is None or info.get("mode") != "list":
         return None
+    from plaiting.report.effect_figure import effect_figure
     from plaiting.report.variant_effects import variant_effects
     from plaiting.report.variant_tables import (
         budget_table,
@@ -238,6 +241,7 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
     res = variant_effects(ledger, from_s=from_s)
     if len(res["settings"]) < 2:
         return res
+    figs.append("setting_effects.png")
     summary.append("A list sweep: each setting changes several keys at once, so the tables "
                    "per parameter below pool the settings that share a value; the setting "
                    "against the baseline, paired by seed, is the comparison to read.")
@@ -252,6 +256,8 @@ def _variant_section(ledger: Path | None, info: dict, from_s: float | None,
                      "over the same window drops what the runs share; the noise column says "
                      "whether an interval comes from the spread among runs or from the runs' "
                      "time noise (with one seed, the two runs' time noise only).</p>"
+                     + img(effect_figure(res, out / "setting_effects.png"),
+                           "each setting's effect with its 95 % interval")
                      + table_html(*setting_table(res)) + table_html(*paired_table(res))
                      + "".join(f"<p>{html.escape(line)}</p>" for line in shared_lines(res))))
     bt = budget_table(res)
@@ -372,7 +378,7 @@ def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | N
                             else "")))
     figs.append(fig_series(runs, keys, out, threshold))
     sections.append(("Tilt against time, every run", img(out / figs[-1], "tilt series per run")))
-    variants = _variant_section(ledger, info, from_s, sections, summary)
+    variants = _variant_section(ledger, info, from_s, sections, summary, out, figs)
     # the varied parameters first, then the seed: which variant a row is, at a glance
     run_rows = [[*(fmt(r["params"].get(k)) for k in keys), r["seed"], r["status"],
                  fmt(r["wall_s"], 4), fmt(r["tilt"]["mean_deg"]),
