@@ -4,7 +4,7 @@ The box and the tow come from [jbox], [tow], [emitter] through the 1D model's ow
 (:func:`plaiting.model1d.params.params_from_scenario`): the same depth c, friction, feed and
 density law rho(p) (:class:`plaiting.model1d.density.DensityLaw`, one home for it). The
 continuum's own choices come from the optional [continuum] section
-(:class:`plaiting.scenario.ContinuumDef`); left-out values are derived here:
+(:class:`plaiting.scenario_sections.ContinuumDef`); left-out values are derived here:
 
 - the domain: the inlet column from its top (the 1D steady state's ``fill_m``) down, the bend,
   and the outlet up to its bed surface: the 1D steady bed where the 1D model flows, else the

@@ -5,7 +5,7 @@ depth; the 1D model works in bulk stress p (Pa) and bulk density rho (kg/m^3), w
 depth c converting the tow's line density into bulk density). Geometry, friction, feed speed
 and the tow come from [jbox], [tow] and [emitter]; the 1D model's own closures (K, the
 density law, the outlet bed it must push, the pull-off tension) from the optional [model1d]
-section (:class:`plaiting.scenario.Model1DDef`), whose left-out values are derived here:
+section (:class:`plaiting.scenario_sections.Model1DDef`), whose left-out values are derived here:
 
 - rho_dense = 0.83 rho_s, rho_s = lambda_l / (t c): the chain of thickness t packed to 83 %
   of the plane;

@@ -18,7 +18,7 @@ import numpy as np
 
 from plaiting.recording.overlays import make_frame_overlays
 from plaiting.recording.recorder import Recorder
-from plaiting.scenario import NO_TOW_SEGMENT_LENGTH_M, NO_TOW_THICKNESS_M
+from plaiting.scenario_sections import NO_TOW_SEGMENT_LENGTH_M, NO_TOW_THICKNESS_M
 
 
 class SceneRecorder:

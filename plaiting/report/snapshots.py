@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from plaiting.report.html import mpl, no_data, save_figure
-from plaiting.scenario import NO_TOW_SEGMENT_LENGTH_M
+from plaiting.scenario_sections import NO_TOW_SEGMENT_LENGTH_M
 
 N_SNAPSHOTS = 4
 

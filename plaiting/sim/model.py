@@ -21,7 +21,8 @@ from dem.web import WebLaw
 from dem.world import SolverDef
 from plaiting.errors import InputError
 from plaiting.geometry import JBoxGeometry
-from plaiting.scenario import NO_TOW_SEGMENT_LENGTH_M, NO_TOW_THICKNESS_M, ScenarioDef
+from plaiting.scenario import ScenarioDef
+from plaiting.scenario_sections import NO_TOW_SEGMENT_LENGTH_M, NO_TOW_THICKNESS_M
 from plaiting.sim.emitter import ArmPath
 
 G = STANDARD_GRAVITY_M_PER_S2

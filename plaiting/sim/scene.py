@@ -17,7 +17,7 @@ from dem.hinges import PlasticHinges, step_plastic
 from dem.web import WebState
 from dem.world import World
 from plaiting.geometry import WALL_PARTS
-from plaiting.scenario import NO_TOW_THICKNESS_M
+from plaiting.scenario_sections import NO_TOW_THICKNESS_M
 from plaiting.sim.level import LevelController, make_level_controller
 from plaiting.sim.model import Model
 from plaiting.sim.puller import Puller
