@@ -29,67 +29,17 @@ if __name__ == "__main__" or os.path.basename(sys.argv[0]) == "jbox":
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import re  # noqa: E402
 
 from dem.io.reader import RunFileError, open_run  # noqa: E402
+from plaiting.cli_help import Parser, VersionAction, add_common  # noqa: E402
 from plaiting.errors import InputError, StabilityError  # noqa: E402
+from plaiting.metrics_text import format_metrics  # noqa: E402
 from plaiting.outputs import check_new_output, claim, remove_run_side_files  # noqa: E402
 from plaiting.sim.checkpoint import CheckpointError  # noqa: E402
 
 TILT_HELP = (
     "bed tilt is in degrees, positive when the outer-wall side of the outlet bed is higher"
 )
-
-
-_SPHINX = [(re.compile(r":[a-z]+:`~?(?:[\w.]+\.)?([^`<]+?)`"), r"\1"),  # :func:`a.b` -> b
-           (re.compile(r"``([^`]+)``"), r"\1")]
-
-
-def plain(text: str) -> str:
-    """Help text without reStructuredText markup (roles and double backquotes)."""
-    for pat, rep in _SPHINX:
-        text = pat.sub(rep, text)
-    return text.replace("\\ ", "")
-
-
-class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows defaults (not None / False, not when the help names one) and plain text."""
-
-    def _get_help_string(self, action):
-        h = action.help or ""
-        if action.default in (None, False, argparse.SUPPRESS) or "(default" in h \
-                or "%(default)" in h or not action.option_strings:
-            return h
-        return h + " (default: %(default)s)"
-
-    def _format_text(self, text):
-        return super()._format_text(plain(text))
-
-    def _expand_help(self, action):
-        return plain(super()._expand_help(action))
-
-
-class _Parser(argparse.ArgumentParser):
-    def __init__(self, *args, **kw):
-        kw.setdefault("formatter_class", _HelpFormatter)
-        super().__init__(*args, **kw)
-
-    def error(self, message: str):  # one line, exit 2
-        m = _INVALID_CHOICE.match(message)
-        if m:  # an unknown command (or choice): the nearest names, as for scenario keys
-            from plaiting.errors import nearest
-
-            what = "unknown command" if m["arg"] == "command" else f"invalid {m['arg']}"
-            hint = nearest(m["name"], re.findall(r"'([^']*)'", m["choices"]))
-            sys.stderr.write(f"error: {what} '{m['name']}' ({self.prog}): {hint}\n")
-            raise SystemExit(2)
-        sys.stderr.write(f"error: {message} ({self.prog}): see '{self.prog} --help'\n")
-        raise SystemExit(2)
-
-
-# argparse's message for a value outside an argument's choices (the command included)
-_INVALID_CHOICE = re.compile(r"argument (?P<arg>\S+): invalid choice: '(?P<name>.*)' "
-                             r"\(choose from (?P<choices>.*)\)$")
 
 
 def _logged(line: str, level: str = "info") -> str:
@@ -269,61 +219,6 @@ def _analyse_and_store(args) -> dict | int:
     return res
 
 
-def format_number(v) -> str:
-    """A metric for people: 4 significant digits, integers whole, None / NaN as n/a."""
-    import math
-
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "n/a"
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        return str(v) if str(v) else "-"
-    if isinstance(v, int) or (float(v).is_integer() and abs(v) < 1e15):
-        return str(int(v))
-    a = abs(v)
-    if 1e-3 <= a < 1e5:
-        return f"{v:.4g}"
-    return f"{v:.3e}"
-
-
-def format_metrics(res: dict, indent: str = "") -> str:
-    """Metrics as indented 'name  value' lines: nested objects as sections, series as their
-    length and range, never a raw dict or list. A value the run does not have (None) reads
-    'not measured (why)' where the analyser gave a reason (``<key>_reason``, or the object's
-    ``reason``, which then heads its section), else 'n/a'."""
-    import math
-
-    lines = []
-    reason = res.get("reason") if isinstance(res.get("reason"), str) else None
-    if reason:  # the why first, then the values it explains
-        res = {"reason": reason, **{k: v for k, v in res.items() if k != "reason"}}
-    for key, val in res.items():
-        base = key.removesuffix("_reason")
-        if base != key and base in res and res[base] is None:
-            continue  # said on the line of the value it explains
-        if val is None and (res.get(f"{key}_reason") or reason):
-            why = (res.get(f"{key}_reason") or "").removeprefix("not measured: ")
-            lines.append(f"{indent}{key:30s} not measured ({why or 'see reason'})")
-            continue
-        if isinstance(val, dict):
-            lines.append(f"{indent}[{key}]" if not indent else f"{indent}{key}:")
-            lines.append(format_metrics(val, indent + "  "))
-        elif isinstance(val, list | tuple):
-            nums = [x for x in val if isinstance(x, int | float) and not isinstance(x, bool)
-                    and math.isfinite(x)]
-            gaps = [x for x in val if x is None or (isinstance(x, float) and not math.isfinite(x))]
-            if not val or len(nums) + len(gaps) < len(val):
-                lines.append(f"{indent}{key:30s} {len(val)} entries")
-            elif not nums:
-                lines.append(f"{indent}{key:30s} {len(val)} values, none measured")
-            else:
-                some = f", {len(nums)} measured" if gaps else ""
-                lines.append(f"{indent}{key:30s} {len(val)} values{some}, "
-                             f"{format_number(min(nums))} to {format_number(max(nums))}")
-        else:
-            lines.append(f"{indent}{key:30s} {format_number(val)}")
-    return "\n".join(x for x in lines if x)
-
-
 def cmd_bench(args) -> int:
     from plaiting.bench.loop import run_bench
 
@@ -487,43 +382,11 @@ To draw the tow as tubes: Filters > Tube, Scalars radius_m, Vary Radius 'By Abso
 (docs/cli.md, 'Looking at runs')."""
 
 
-class _Version(argparse.Action):
-    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
-                 help="print jbox's version, git commit and key libraries"):  # noqa: A002
-        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        from plaiting.provenance import version_line
-
-        print(version_line())
-        parser.exit()
-
-
-def _add_common(p: argparse.ArgumentParser, top: bool) -> None:
-    """--debug, -v, -q, --log on the top parser (defaults) and on every command (suppressed
-    defaults, so a flag given before the command is not reset after it)."""
-    d = {} if top else {"default": argparse.SUPPRESS}
-    have = p._option_string_actions
-    if "--debug" not in have:
-        p.add_argument("--debug", action="store_true", help="show tracebacks",
-                       **({"default": False} if top else d))
-    if "-v" not in have:
-        p.add_argument("-v", "--verbose", action="count", help="more messages (debug)",
-                       **({"default": 0} if top else d))
-    if "-q" not in have:  # one meaning everywhere: no command adds a -q or --quiet of its own
-        p.add_argument("-q", "--quiet", action="store_true", dest="quiet",
-                       help="warnings and errors only: no progress bar or summary",
-                       **({"default": False} if top else d))
-    if "--log" not in have:
-        p.add_argument("--log", metavar="FILE", help="also write messages, timestamped, to "
-                       "FILE (appended)", **({"default": None} if top else d))
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="jbox", description="2D DEM of a plaited tow in a J-box.")
-    p.add_argument("--version", action=_Version)
-    _add_common(p, top=True)
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = Parser(prog="jbox", description="2D DEM of a plaited tow in a J-box.")
+    p.add_argument("--version", action=VersionAction)
+    add_common(p, top=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     r = sub.add_parser("run", help="run a scenario to an HDF5 run file",
                        description=RUN_DESCRIPTION)
@@ -659,7 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --scene: override a scenario value (a solver rung)")
     b.set_defaults(func=cmd_bench)
     for sp in sub.choices.values():
-        _add_common(sp, top=False)
+        add_common(sp, top=False)
     return p
 
 

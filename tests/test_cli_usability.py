@@ -11,7 +11,8 @@ import re
 import h5py
 import pytest
 
-from plaiting.cli import build_parser, format_metrics, format_number, main
+from plaiting.cli import build_parser, main
+from plaiting.metrics_text import format_metrics, format_number
 
 
 def _subparsers():

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plaiting.cli import format_metrics
+from plaiting.metrics_text import format_metrics
 from plaiting.model1d.beside import beside_dem
 from plaiting.report.dislocation_figs import fig_dislocations
 from plaiting.report.html import not_measured
