@@ -234,3 +234,26 @@ def test_runs_over_one_window_are_taken_on_one_clock():
     assert m["decompose"]["p_time"] < 1e-3 and m["decompose"]["shared_fraction"] > 0.5
     ind = m["ensemble"]["as_if_independent"]
     assert ind["ci_high"] - ind["ci_low"] < m["ensemble"]["ci_high"] - m["ensemble"]["ci_low"]
+
+
+def test_a_nip_that_leads_the_tilt_is_seen_on_the_runs_own_parts():
+    """Forks whose own tilt follows their own nip speed 1 s later (and share a course that
+    the nip does not): the report's lead-lag puts the link at +1 s, the nip leading, and
+    prints the table."""
+    from plaiting.report.tilt_answer import ESTIMATORS, lead_lag_lines, shared_over_runs
+
+    rng = np.random.default_rng(6)
+    t = np.arange(260.0, 290.01, 0.5)
+    shared = 4.0 * _ar1(rng, t.size + 2, 0.8)[2:]
+    runs = []
+    for i in range(6):
+        nip = _ar1(rng, t.size + 2, 0.6)
+        deg = shared - 2.0 * nip[:-2] + rng.standard_normal(t.size)  # the tilt 2 frames on
+        runs.append({"run": f"r{i}", "from_s": 260.0, "to_s": 290.0,
+                     "tilt_series": {"t_s": t.tolist(), **{k: deg.tolist() for k in ESTIMATORS}},
+                     "_companion_series": {"nip_speed_m_per_s": nip[2:]}})
+    (g,) = shared_over_runs(runs)
+    ll = g["lead_lag_own"]["nip_speed_m_per_s"]
+    assert ll["x_leads"] == 1.0 and ll["r"][ll["lag_s"].index(1.0)] < -0.5
+    text = "\n".join(lead_lag_lines(g["lead_lag_own"]))
+    assert "| nip_speed_m_per_s |" in text and "+1 s" in text

@@ -55,6 +55,9 @@ THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0
 #: block lengths (s) of the standard error's ladder (each needs two blocks in the window)
 LADDER_BLOCKS_S = (2.5, 5.0, 10.0, 20.0)
+#: companions whose lead or lag on the tilt is measured over runs, up to LEAD_LAG_S each way
+LEAD_LAG = ("nip_speed_m_per_s", "bed_level_m")
+LEAD_LAG_S = 4.0
 ESTIMATORS = {"grid": ("bed_tilt", "deg_series"),
               "mass": ("bed_tilt", "mass_deg_series"),
               "mass_domed": ("bed_tilt", "mass_deg_domed_series")}
@@ -229,29 +232,55 @@ def shared_over_runs(answers: list[dict]) -> list[dict]:
             if v is not None:
                 est[name] = {"decompose": v["decompose"], "ensemble": v["ensemble"]}
         out.append({"from_s": lo, "to_s": hi, "runs": [a["run"] for a in runs],
-                    "estimators": est, "companions_own": _own_links(runs)})
+                    "estimators": est, "companions_own": _own_links(runs),
+                    "lead_lag_own": _own_lead_lag(runs)})
     return out
 
 
-def _own_links(runs: list[dict]) -> dict:
-    """Each companion's r with the mass tilt on the runs' own parts (each run's series less
-    the mean at that frame over the runs that record the companion, for both), pooled over
-    those runs (two or more): what goes with the tilt beyond the trajectory they share."""
+def _own_parts(runs: list[dict], name: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The mass tilt and the companion ``name`` of the runs that record it (two or more), on
+    one clock, each less its mean at that frame over those runs: (tilt, companion), each
+    (runs, F); None where fewer than two runs have it."""
     from plaiting.analysis.shared_trajectory import common_clock
 
+    have = [a for a in runs if name in a.get("_companion_series", {})]
+    if len(have) < 2:
+        return None
+    _, T = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in have])
+    _, C = common_clock([(a["tilt_series"]["t_s"], a["_companion_series"][name])
+                         for a in have])
+    if not T.size or C.shape != T.shape:
+        return None
+    return T - np.nanmean(T, axis=0), C - np.nanmean(C, axis=0)
+
+
+def _own_links(runs: list[dict]) -> dict:
+    """Each companion's r with the mass tilt on the runs' own parts (:func:`_own_parts`),
+    pooled over those runs: what goes with the tilt beyond the trajectory they share."""
     names = list(dict.fromkeys(n for a in runs for n in a.get("_companion_series", {})))
     out = {}
     for n in names:
-        have = [a for a in runs if n in a.get("_companion_series", {})]
-        if len(have) < 2:
-            continue
-        _, T = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in have])
-        _, C = common_clock([(a["tilt_series"]["t_s"], a["_companion_series"][n]) for a in have])
-        if not T.size or C.shape != T.shape:
-            continue
-        own_t, own_c = T - np.nanmean(T, axis=0), C - np.nanmean(C, axis=0)
-        out[n] = pooled_correlation([companions(own_t[i], {n: own_c[i]})[n]
-                                     for i in range(len(have))])
+        own = _own_parts(runs, n)
+        if own is not None:
+            out[n] = pooled_correlation([companions(t, {n: c})[n] for t, c in zip(*own,
+                                                                                 strict=True)])
+    return out
+
+
+def _own_lead_lag(runs: list[dict]) -> dict:
+    """Each of :data:`LEAD_LAG` against the mass tilt at lags up to :data:`LEAD_LAG_S` on
+    the runs' own parts (:func:`plaiting.analysis.lead_lag.lead_lag`; positive lag: the
+    companion leads the tilt)."""
+    from plaiting.analysis.lead_lag import lead_lag
+
+    t = np.asarray(runs[0]["tilt_series"]["t_s"], float)
+    frame_s = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    out = {}
+    for n in LEAD_LAG:
+        own = _own_parts(runs, n)
+        if own is not None and frame_s > 0:
+            out[n] = lead_lag(list(zip(own[1], own[0], strict=True)),
+                              int(round(LEAD_LAG_S / frame_s)), frame_s)
     return out
 
 
@@ -280,6 +309,30 @@ def ledger_answers(ledger: str, t_from: float | None, t_to: float | None,
 def _f(x, fmt="{:+.2f}") -> str:
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
         fmt.format(x)
+
+
+def lead_lag_lines(ll: dict) -> list[str]:
+    """A table of each lead-lag companion's pooled r at whole seconds of lag (* where its
+    interval excludes zero), and a line on which way each side goes."""
+    if not ll:
+        return []
+    first = next(iter(ll.values()))
+    keep = [i for i, v in enumerate(first["lag_s"]) if abs(v - round(v)) < 1e-9]
+    lines = ["", "Which leads, on the runs' own parts: r of the companion at t with the mass "
+             "tilt at t + lag (positive lag: the companion leads; * its interval excludes "
+             "zero; a frame's nip speed is its mean over the interval ending at the frame):",
+             "", "| companion | " + " | ".join(f"{first['lag_s'][i]:+g} s" for i in keep)
+             + " |", "|---|" + "---|" * len(keep)]
+    for n, c in ll.items():
+        lines.append(f"| {n} | " + " | ".join(
+            _f(c["r"][i]) + ("*" if c["goes_with"][i] else "") for i in keep) + " |")
+    def at(v) -> str:
+        return "none beyond its interval" if v is None else f"at {abs(v):g} s"
+
+    for n, c in ll.items():
+        lines.append(f"- {n}: strongest link while it leads {at(c['x_leads'])}; while the "
+                     f"tilt leads {at(c['y_leads'])} ({c['runs']} runs).")
+    return lines
 
 
 def markdown(answers: list[dict]) -> str:
@@ -342,6 +395,7 @@ def markdown(answers: list[dict]) -> str:
                                  f"{_f(c['ci_high'])} | {c['runs']} | "
                                  f"{_f(c['n_eff'], '{:.0f}')} | "
                                  f"{_f(c['p_heterogeneity'], '{:.2g}')} |")
+            lines += lead_lag_lines(g.get("lead_lag_own") or {})
         links = pooled_links(answers)
         lines += ["", "| goes with (mass tilt), pooled | r | 95 % interval | runs | N eff | "
                   "runs disagree (p) | |", "|---|---|---|---|---|---|---|"]
