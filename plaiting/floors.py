@@ -34,7 +34,7 @@ PREFIXES = [
     ("plaiting.continuum.cli", 7),
     ("plaiting.bench.faults", 7), ("plaiting.bench.faults_writes", 7),
     ("plaiting.bench.fault_tools", 7),
-    ("plaiting.cli", 7), ("plaiting.cli_help", 7), ("plaiting.sweep.cli", 7),
+    ("plaiting.cli", 7), ("plaiting.sweep.cli", 7),
     ("plaiting.report.cli", 7),
     ("plaiting.validation.cli", 7),
     ("plaiting.report", 6), ("plaiting.report.sweep_sources", 6),
@@ -48,7 +48,7 @@ PREFIXES = [
     ("plaiting.errors", 1), ("plaiting.scenario", 1), ("plaiting.scenario_sections", 1),
     ("plaiting.geometry", 1),
     ("plaiting.provenance", 1), ("plaiting.runlog", 1), ("plaiting.scenario_keys", 1),
-    ("plaiting.jsonsafe", 1), ("plaiting.floors", 1),
+    ("plaiting.jsonsafe", 1), ("plaiting.floors", 1), ("plaiting.cli_help", 1),
     ("dem", 0),
 ]
 

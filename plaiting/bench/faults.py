@@ -16,7 +16,6 @@ when any case was not handled. Runs are tiny (the small test box, a few simulate
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import hashlib
 import json
@@ -33,6 +32,8 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
+from plaiting.cli_help import Parser
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -402,7 +403,7 @@ def same_file(work: Path, scn: Path) -> None:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--kills", type=int, default=8)
     ap.add_argument("--store-kills", type=int, default=30)
     ap.add_argument("--report-kills", type=int, default=30)

@@ -16,11 +16,12 @@ the figures and why compression was left off.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import tempfile
 import time
+
+from plaiting.cli_help import Parser
 
 CONFIGS = {
     "none": {},
@@ -95,7 +96,7 @@ def measure(scenario: str, sim_time_s: float, repeats: int,
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="scenarios/scaled_box.toml")
     ap.add_argument("--sim-time", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)

@@ -11,13 +11,13 @@ the forks have parted as far as two independent samples
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
 
 from dem.io.reader import open_run
 from plaiting.analysis.fork_divergence import binned, decorrelation_time
+from plaiting.cli_help import Parser
 from plaiting.metrics import analyse_run
 
 
@@ -82,7 +82,7 @@ def fork_decorrelation(path_a: str, path_b: str, window_s: float = 2.0,
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.bench.forks",
+    ap = Parser(prog="python -m plaiting.bench.forks",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("a")
     ap.add_argument("b")

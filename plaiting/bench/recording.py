@@ -11,13 +11,13 @@ including close), bytes per frame, and bytes per simulated minute at a given fra
 
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
 
 import numpy as np
 
+from plaiting.cli_help import Parser
 from plaiting.recording.recorder import Recorder
 
 L = 0.01
@@ -110,7 +110,7 @@ def bench(n: int, frames: int = 200, frame_interval_s: float = 0.05, steps_per_f
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = Parser(description=__doc__.splitlines()[0])
     p.add_argument("n", nargs="*", type=int, default=[500, 2000, 8000])
     p.add_argument("--frames", type=int, default=200)
     p.add_argument("--frame-interval-s", type=float, default=0.05)

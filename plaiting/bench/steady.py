@@ -233,10 +233,11 @@ def format_ladder(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     """``python -m plaiting.bench.steady SCENE --ladder 4x3 6x3 ... [--sim-time S]``."""
-    import argparse
     import json
 
-    ap = argparse.ArgumentParser(prog="python -m plaiting.bench.steady",
+    from plaiting.cli_help import Parser
+
+    ap = Parser(prog="python -m plaiting.bench.steady",
                                  description="solver ladder of a steady scene")
     ap.add_argument("scene", help="shipped state name or .jbxstate path")
     ap.add_argument("--ladder", nargs="+", required=True, metavar="SxI")

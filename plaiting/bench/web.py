@@ -21,12 +21,12 @@ figure to read, not a test:
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 
 from plaiting.bench.loop import _packed_scene
+from plaiting.cli_help import Parser
 
 WEB = ('tow.web="compressible"', "tow.web_min_thickness_m=0.0015", "tow.web_p0_Pa=300.0",
        "tow.web_set_kept=0.8", "tow.web_smoothing_s=0.02", "tow.web_update_interval_s=0.004")
@@ -90,7 +90,7 @@ def format_rows(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--segments", type=int, nargs="+", default=[500, 2000])
     ap.add_argument("--sim-time", type=float, default=0.4, help="simulated seconds per run")
     a = ap.parse_args(argv)

@@ -10,13 +10,13 @@ segments above it: a speed-up of 1 / (1 - share). Averaged over the frames of a 
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
 
 from dem.io.reader import open_run
 from dem.io.runfile import read_frame
+from plaiting.cli_help import Parser
 from plaiting.geometry import JBoxGeometry
 
 
@@ -46,7 +46,7 @@ def inlet_shares(path: str, cuts_m, t_from: float = -np.inf, t_to: float = np.in
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.bench.zones",
+    ap = Parser(prog="python -m plaiting.bench.zones",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("run")
     ap.add_argument("--from", dest="t_from", type=float, default=-np.inf)

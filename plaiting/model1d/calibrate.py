@@ -25,7 +25,6 @@ From ``jbox validate janssen --json`` output: the slot's base stress and wall sh
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 
@@ -36,6 +35,7 @@ from scipy.optimize import brentq
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
 from dem.io.runfile import read_contacts, read_frame, read_wall_load
 from plaiting.analysis.run_metrics import all_metrics
+from plaiting.cli_help import Parser
 from plaiting.geometry import WALL_PARTS, JBoxGeometry
 from plaiting.model1d.density import DensityLaw
 from plaiting.model1d.equations import wall_stresses
@@ -239,7 +239,7 @@ def compare_janssen(row: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.model1d.calibrate",
+    ap = Parser(prog="python -m plaiting.model1d.calibrate",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("run", nargs="?", help="J-box run file (with contacts, or the walls' "
                     "load every run file now records)")

@@ -27,7 +27,6 @@ the set keeps an earlier, larger load).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -35,6 +34,7 @@ import sys
 import numpy as np
 
 from dem.constants import STANDARD_GRAVITY_M_PER_S2
+from plaiting.cli_help import Parser
 from plaiting.errors import InputError
 from plaiting.model1d.density import DensityLaw
 
@@ -235,7 +235,7 @@ def _print(res: dict) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.model1d.density_fit",
+    ap = Parser(prog="python -m plaiting.model1d.density_fit",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("run", help="J-box run file")
     ap.add_argument("--from", dest="t_from", type=float, required=True,

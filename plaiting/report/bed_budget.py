@@ -19,7 +19,6 @@ beside it. Run files are read, never written.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -29,6 +28,7 @@ import numpy as np
 from plaiting.analysis.bed_budget import TERMS, run_file_series, summarise
 from plaiting.analysis.tilt_companions import pooled_correlation
 from plaiting.analysis.tilt_stats import block_mean_se, mean_ci, rows_regression
+from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.report.run_windows import add_window_args, run_windows
 from plaiting.report.tilt_answer import _f
@@ -308,7 +308,7 @@ def profile_lines(pr: dict | None) -> list[str]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.report.bed_budget",
+    ap = Parser(prog="python -m plaiting.report.bed_budget",
                                  description=__doc__.split("\n\n")[0])
     add_window_args(ap, "also every entry of this results ledger that carries the budget")
     ap.add_argument("--section", type=float, default=0.0,

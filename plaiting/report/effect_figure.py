@@ -15,10 +15,10 @@ runs of the plan are in and over which window. The ledger is only read.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from plaiting.cli_help import Parser
 from plaiting.report.html import mpl, no_data, save_figure
 
 PANELS = (("mean_deg", "mean tilt (deg)", 1.0), ("abs_mean_deg", "mean |tilt| (deg)", 1.0),
@@ -89,7 +89,7 @@ def effect_figure(res: dict, path: Path) -> Path:
 def main(argv=None) -> int:
     from plaiting.report.variant_effects import ESTIMATORS, VariantError, variant_effects
 
-    ap = argparse.ArgumentParser(prog="python -m plaiting.report.effect_figure",
+    ap = Parser(prog="python -m plaiting.report.effect_figure",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("ledger", help="a sweep's ledger folder (results/<sweep>/)")
     ap.add_argument("--from", dest="from_s", type=float, default=None, help="window start (s)")

@@ -49,7 +49,6 @@ run).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -57,6 +56,7 @@ import sys
 import numpy as np
 
 from plaiting.analysis.tilt_stats import block_mean_se
+from plaiting.cli_help import Parser
 from plaiting.errors import InputError
 from plaiting.jsonsafe import json_safe
 from plaiting.report.run_windows import parse_run_window
@@ -263,7 +263,7 @@ def markdown(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.report.lever_check",
+    ap = Parser(prog="python -m plaiting.report.lever_check",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--full", nargs="+", required=True, metavar="RUN@T0:T1",
                     help="runs of the full scene, each with its steady window (s)")

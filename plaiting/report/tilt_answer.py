@@ -32,7 +32,6 @@ Prints markdown tables (or JSON). Sign: + when the outer-wall side of the bed is
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -47,6 +46,7 @@ from plaiting.analysis.tilt_companions import (
     pooled_correlation,
 )
 from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
+from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.report.run_windows import add_window_args, run_windows
 from plaiting.scenario import stored_tables
@@ -411,7 +411,7 @@ def markdown(answers: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.report.tilt_answer",
+    ap = Parser(prog="python -m plaiting.report.tilt_answer",
                                  description=__doc__.split("\n\n")[0])
     add_window_args(ap, "also every complete entry of this results ledger (no run file read)")
     ap.add_argument("--include-stale", action="store_true",

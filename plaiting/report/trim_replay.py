@@ -25,7 +25,6 @@ Reads ledger entries (a folder of them, or entry files) that hold a ``controller
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tomllib
@@ -33,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.sim.pi_law import PILaw
 from plaiting.sim.tilt_feedback import TiltController
@@ -123,7 +123,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.report.trim_replay",
+    ap = Parser(prog="python -m plaiting.report.trim_replay",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("entries", nargs="+", help="a ledger folder or ledger entry files")
     ap.add_argument("--from", dest="from_s", type=float, default=None, help="window start (s)")

@@ -60,7 +60,6 @@ would take at the median wall time of the entries so far (on the machines that m
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -78,6 +77,7 @@ from plaiting.analysis.tilt_stats import (
     rows_regression,
     t975,
 )
+from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.report.tilt_answer import bend_wall_series
 
@@ -359,7 +359,7 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.report.variant_effects",
+    ap = Parser(prog="python -m plaiting.report.variant_effects",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("ledger", help="a sweep's ledger folder (results/<sweep>/)")
     ap.add_argument("--from", dest="from_s", type=float, default=None,

@@ -22,10 +22,11 @@ bad input.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
+
+from plaiting.cli_help import Parser
 
 SERIES = "bed_budget"
 
@@ -80,7 +81,7 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False) -> list[tuple[
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plaiting.sweep.backfill",
+    ap = Parser(prog="python -m plaiting.sweep.backfill",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("ledger", help="a sweep's results ledger (results/<sweep>/)")
     ap.add_argument("runs", help="the sweep folder that holds the entries' run files")
