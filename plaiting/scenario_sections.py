@@ -295,8 +295,9 @@ class ContinuumDef(_Section):
     regularisation: float = Field(1e-3, gt=0, le=1.0, description="eps of the regularised "
                                   "flow law as a fraction of the feed's strain rate V_in / w")
     yield_law: Literal["constant", "pressure"] = Field("constant", description="sigma_0 "
-                                                       "constant (von Mises, the report), or "
-                                                       "c_0 + mu_i p (pressure-dependent)")
+                                                       "constant (von Mises, the study "
+                                                       "group's), or c_0 + mu_i p "
+                                                       "(pressure-dependent)")
     yield_stress_Pa: float | None = Field(None, gt=0, le=1e7, description="constant sigma_0; "
                                           "default mu_tt rho g w (the tow's friction under a "
                                           "head of one duct width)")

@@ -16,8 +16,8 @@ of phi_ref the cell holds, so a surface between cell edges is placed between the
 A straight line y = y0 + k x is fitted across the duct to the column heights (least squares,
 refitted once without outliers beyond three median absolute deviations), and the tilt is
 atan(k) in degrees: positive when the outer wall (x = b) side of the bed is higher, as in
-figure 2 of the study-group report. Over a run the per-frame angles give the mean, spread and
-drift (degrees per second).
+the study group's sketch of the tilted bed. Over a run the per-frame angles give the mean,
+spread and drift (degrees per second).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Bend displacement: does tow move outwards as it turns the bend?
 
-Report section 2.1.1: if the tow were an incompressible block that switches from plug flow down
-the inlet to rigid rotation in the bend, area conservation would carry material from radius r
-at the bend entry out to
+The study group's estimate: if the tow were an incompressible block that switches from plug
+flow down the inlet to rigid rotation in the bend, area conservation would carry material from
+radius r at the bend entry out to
 
     r' = sqrt((a + b) r - a b)
 

@@ -8,8 +8,8 @@ bulk density is the tow mass in it over that volume:
     rho(s) = m_seg * (segments' share in the slab) / (w ds c)     [kg / m^3]
 
 Each segment's mass is shared among points along its axis, so a segment across a slab edge
-counts on both sides. Averaging over the last frames of a run smooths the profile. The report
-quotes about 400 kg/m^3 at the bottom of the J (plant scale).
+counts on both sides. Averaging over the last frames of a run smooths the profile. At plant scale
+the bulk density at the bottom of the J is about 400 kg/m^3 (docs/physics.md §1).
 """
 
 from __future__ import annotations

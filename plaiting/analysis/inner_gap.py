@@ -13,7 +13,7 @@ yet, a stray segment, the outlet above the bed); empty stations count towards ne
 
 Per frame: the fraction of the bend's inner wall in a gap, the same for the outlet wall below
 the bed and for both together, the largest clearance over gap stations (``max_m``, the gap's
-width normal to the wall as seen in figure 2 of the report) and the longest run of adjacent gap
+width normal to the wall, as the study group sketched it) and the longest run of adjacent gap
 stations along the wall (``longest_m``).
 
 A run in which no frame has an outlet bed has no inner gap to report: the tow has not packed

@@ -1,10 +1,10 @@
 """Kept curvature: does tow that went round the bend keep the bend's curvature?
 
-Report section 2.1.2: a block of tow that has been round the bend has acquired its curvature,
-and left alone it curls on in a continuation of the J. In the chain, the shape a piece of tow
-returns to when unloaded is set by its springs' rest angles: for the elastic tow they are the
-crimp's (which averages to no curvature over a wavelength), for the plastic tow they are the
-crimp plus the set (``/tow/rest_angle_rad`` holds the current rest angles).
+The study group's suggestion: a block of tow that has been round the bend has acquired its
+curvature, and left alone it curls on in a continuation of the J. In the chain, the shape a
+piece of tow returns to when unloaded is set by its springs' rest angles: for the elastic tow
+they are the crimp's (which averages to no curvature over a wavelength), for the plastic tow
+they are the crimp plus the set (``/tow/rest_angle_rad`` holds the current rest angles).
 
 For the segments in a region (the outlet, the bend) the kept curvature is the mean rest angle
 per link over the joints whose two segments are both in the region, over the link length:

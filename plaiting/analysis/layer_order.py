@@ -15,7 +15,8 @@ order). Three measures:
   in-sequence pulling had got to (arc of the block's first segment minus arc of the last
   in-sequence pull before it, minus one segment; positive = pulled early from further along
   the tow, negative = left behind). Their distribution shows whether dislocations come in
-  scrumple-length (~10 cm) or plaiting-layer (~2.5 m at plant scale) quanta (report 2.2).
+  scrumple-length (~10 cm) or plaiting-layer (~2.5 m at plant scale) quanta
+  (docs/towline.md, "Results").
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Pillowing: tow slipping or rolling down a tilted outlet bed.
 
 When the outlet bed tilts, tow on its surface can roll down the slope and form a "pillow"
-(report section 2.2, figure 4), which snags when it is pulled off. In a frame with a tilted bed
+(as the study group described it), which snags when it is pulled off. In a frame with a tilted bed
 (|tilt| at least ``min_tilt_deg``, the surface line from bed_tilt.py), the analyser takes the
 segments in the outlet duct at or above ``band_m`` below the surface, and their velocity
 relative to the column (the median velocity of the outlet segments below that band). A segment

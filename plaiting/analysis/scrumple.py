@@ -1,8 +1,9 @@
 """Scrumple length: how long the folds are when plaited tow lands on the inlet bed.
 
 The plaiting arm's tip crosses the duct (one sweep, width w) in half its period t_p, at
-V = 2 w / t_p, while the tow arrives at U, 7.5-15 times faster (report section 2.2). The
-excess length folds up ("scrumples") on the bed, on a scale between the crimp wavelength and w.
+V = 2 w / t_p, while the tow arrives at U, 7.5-15 times faster at the plant
+(docs/physics.md §1). The excess length folds up ("scrumples") on the bed, on a scale between
+the crimp wavelength and w.
 
 Sweeps are the stretches between turning points of the arm's recorded path (the per-step
 series arm_x_m; without it, windows of t_p / 2 from t = 0), and the arm speed is its mean

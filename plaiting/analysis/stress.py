@@ -8,7 +8,7 @@ with f the force on b by a and d the branch vector from a's centre to b's (a wal
 is the contact point, so for a wall contact d runs from the contact point to the segment or
 back). Each contact is counted in the grid cell holding its contact point. The model is the
 (x, y) plane of a box of depth c, its forces are totals over the depth, so dividing by c
-gives stress in Pa per unit depth. From sigma, as in the report's eqs. 1-3:
+gives stress in Pa per unit depth. From sigma, the in-plane mean pressure and shear:
 
     p = -(sigma_11 + sigma_22) / 2,  tau_1 = (sigma_11 - sigma_22) / 2,  tau_2 = sigma_12,
     tau = sqrt(tau_1^2 + tau_2^2)

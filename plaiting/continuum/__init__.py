@@ -1,9 +1,9 @@
 """The steady 2D plastic flow model of the J-box (``jbox continuum``; docs/continuum.md).
 
-The study group's suggestion (report sections 2.1.3-2.1.4): the tow as a rigid-plastic
-material, von Mises yield |tau| = sigma_0 (constant, or c_0 + mu_i p), the flow law with an
-effective viscosity fixed by the flow, the force balance with inertia neglected, rigid plug
-where the stress is below yield; incompressible, or compressible with the 1D model's rho(p).
+The study group's suggestion: the tow as a rigid-plastic material, von Mises yield
+|tau| = sigma_0 (constant, or c_0 + mu_i p), the flow law with an effective viscosity fixed by
+the flow, the force balance with inertia neglected, rigid plug where the stress is below yield;
+incompressible, or compressible with the 1D model's rho(p).
 Modules: :mod:`~plaiting.continuum.material` (the regularised law),
 :mod:`~plaiting.continuum.mesh` (structured triangle meshes of the box and of the checks),
 :mod:`~plaiting.continuum.stokes` (the FEM solver core), :mod:`~plaiting.continuum.params`

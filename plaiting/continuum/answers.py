@@ -19,8 +19,8 @@
   outlet height above which no section is (where the outlet returns to rigid motion);
 - ``radial_displacement``: radius at the bend's bottom (and exit) of the streamline that
   entered the bend at radius r (equal mass flux between it and the inner wall), beside the
-  incompressible block's sqrt((a + b) r - a b) (report section 2.1.1) and kappa, the
-  least-squares factor of the shift on the block's (as :mod:`plaiting.analysis.bend`);
+  incompressible block's sqrt((a + b) r - a b) and kappa, the least-squares factor of the
+  shift on the block's (both as :mod:`plaiting.analysis.bend`);
 - ``stored_mass_kg`` (c times the integral of rho over the domain) and ``residence_time_s``
   (stored mass / lambda_l U: the mean transit time of a steady flow) beside the 1D model's;
 - ``inlet_top_load_Pa`` (mean normal stress the feed must push with, > 0: the column's own

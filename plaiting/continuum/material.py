@@ -1,6 +1,6 @@
 """The tow as a regularised rigid-plastic (Bingham-like) material: its effective viscosity.
 
-Von Mises yield in the plane (report section 2.1.3): the deviatoric stress tau has
+Von Mises yield in the plane: the deviatoric stress tau has
 |tau| = sqrt(tau_xx^2 + tau_xy^2) (tau_yy = -tau_xx) and the material flows where
 |tau| = sigma_0; below it, it is rigid. The flow law tau = 2 lambda D' (D' the deviatoric
 rate of strain, |D'| = sqrt(D'_xx^2 + D'_xy^2) = sqrt(D':D' / 2)) with the effective viscosity
@@ -8,13 +8,13 @@ rate of strain, |D'| = sqrt(D'_xx^2 + D'_xy^2) = sqrt(D':D' / 2)) with the effec
     lambda = mu_p + sigma_0 / (2 sqrt(|D'|^2 + eps^2))
 
 so that |tau| = sigma_0 |D'| / sqrt(|D'|^2 + eps^2) + 2 mu_p |D'|: the regularised Bingham law
-(Bercovier-Engelman), with mu_p = 0 the rigid-plastic material of the report. In simple shear
+(Bercovier-Engelman), with mu_p = 0 the study group's rigid-plastic material. In simple shear
 (|D'| = |du/dy| / 2) sigma_0 is the yield stress in shear and mu_p the plastic viscosity, as
 in the closed forms (Bingham Poiseuille and Couette). eps (1/s) is the regularisation: the
 material is "rigid" where |D'| << eps (viscosity sigma_0 / (2 eps) there); a point counts as
 yielded where |tau| >= YIELD_LEVEL sigma_0, i.e. |D'| >= 7.02 eps (for mu_p = 0).
 
-Yield stress: constant sigma_0 (the report), or pressure-dependent sigma_0 = c_0 + mu_i p^+
+Yield stress: constant sigma_0 (the study group's), or pressure-dependent sigma_0 = c_0 + mu_i p^+
 (p the mean compressive stress, p^+ = max(p, 0)), a frictional tow's Drucker-Prager-like
 cone, lagged in the Picard iteration.
 """

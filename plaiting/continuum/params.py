@@ -15,7 +15,7 @@ continuum's own choices come from the optional [continuum] section
   incompressible, the constant mean density of the 1D steady profile (its stored mass over
   its filled volume), so both models weigh the same column in the mean;
 - sigma_0 (constant law): mu_tt rho g w, the tow's friction under a head of one duct width
-  (an assumption of scale: the report gives no value); the pressure-dependent law
+  (an assumption of scale: the study group gave no value); the pressure-dependent law
   sigma_0 = c_0 + mu_i p takes mu_i = mu_tt unless given;
 - the feed: mass flux lambda_l U entering the inlet top as a plug of speed
   V_in = lambda_l U / (rho_top w c), rho_top = rho(0) compressible (the loose top) or the

@@ -2,7 +2,7 @@
 
 Unknowns: velocity u (Taylor-Hood P2, vector) and the mean compressive stress p (P1), on a
 triangle mesh (:mod:`plaiting.continuum.mesh`) whose boundary facets carry names. Equations
-(force balance (7)-(8) of the report with inertia neglected, the flow law (4)-(6)):
+(the force balance with inertia neglected and the flow law, docs/continuum.md "Model"):
 
     -div(2 lambda D'(u)) + grad p = rho b          (b the body acceleration: gravity)
     div u = 0                                      (incompressible)

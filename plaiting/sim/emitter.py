@@ -8,7 +8,8 @@ distance ``2 (x_hi - x_lo)`` (about 2 w) once per period ``t_p`` at constant spe
 The start phase (fraction of a period) comes from the seed. With the arm disabled the feed
 point stays over the inlet centre and the tow falls freely.
 
-Process variants (report section 5), each off by default and free when off:
+Process variants (the study group's suggestions; docs/scenarios.md), each off by default and
+free when off:
 
 - inner dwell ``d``: the arm spends a fraction (1 + d) / 2 of each period on the inner half
   of its sweep (nearer the bend's inner radius a), moving there at 2 L / ((1 + d) t_p) and on

@@ -1,9 +1,10 @@
 """The tow band as a 1D elastic line: modulus E(rho), tension T(rho), scales.
 
-Non-dimensional variables (the study group report's section 3): density rho = m / m0 (m the
-mass per metre, m0 the unstretched mass per metre), speed u / U0 (U0 the take-up nip speed),
-arc length s / S0 (S0 the straight distance from the J-box exit to the take-up nip), tension
-T / E0 (E0 the force that would stretch the band by 100 % at the unstretched modulus). Then
+Non-dimensional variables (docs/towline.md, "Variables and the band's law"): density
+rho = m / m0 (m the mass per metre, m0 the unstretched mass per metre), speed u / U0 (U0 the
+take-up nip speed), arc length s / S0 (S0 the straight distance from the J-box exit to the
+take-up nip), tension T / E0 (E0 the force that would stretch the band by 100 % at the
+unstretched modulus). Then
 
     lambda = E0 / (m0 U0^2),   gamma = g S0 / U0^2,
 

@@ -6,8 +6,8 @@ each intermediate nip, the tension the band leaves it with. Shooting: guess them
 each span (:mod:`plaiting.towline.span`) from the exit, apply each support's jump
 (:mod:`plaiting.towline.support`) and compare with the conditions: every span ends on the next
 support (x, y), every nip grips the band at its own speed (rho = q / V; at the take-up nip this
-is the report's condition rho(s_*) = q / u_n, its eq. 33). With no supports this is exactly the
-three-unknown problem (q, theta_j, s_*) of the report's section 3.2. The unknowns are improved
+is the end condition rho(s_*) = q / u_n). With no supports this is exactly the three-unknown
+problem (q, theta_j, s_*) against the nip's position and density. The unknowns are improved
 together by scipy's ``root`` (MINPACK hybrd, a Powell hybrid Newton method) from straight-chord
 guesses; if that fails, gravity is brought in by continuation (gamma from 0, where the chord
 guess is exact, to its value in steps).

@@ -1,7 +1,7 @@
 """A free span of the steady tow line: the band between two supports.
 
-The steady equations for density and tangent angle between supports (the study group
-report's eqs. 30-31, which follow from its 26-29) are
+The steady equations for density and tangent angle between supports (from the tangential and
+normal momentum balances; docs/towline.md, "Between supports") are
 
     d rho / ds   = gamma rho^3 sin(theta) / (q^2 - lambda E(rho))
     d theta / ds = -gamma rho^2 cos(theta) / (q^2 - lambda rho T(rho))
@@ -15,7 +15,7 @@ T' = -E / rho^2 gives
 
 and rho follows from tau by inverting T. The two forms are the same equations; tau keeps a
 very stiff band (lambda -> infinity, rho -> 1) well conditioned, where rho itself changes only
-in its ninth digit. Position by x' = cos(theta), y' = sin(theta) (eqs. 24-25); the span also
+in its ninth digit. Position by x' = cos(theta), y' = sin(theta); the span also
 integrates its mass (the unstretched length it stores) and the transit time of a material
 point (integral of ds / u = rho ds / q).
 

@@ -1,9 +1,9 @@
 """Across a small-radius support: the jump in density over the wrap angle.
 
 On a cylinder of radius a (non-dimensional, a << span) turning at surface speed V, the band's
-normal reaction per unit mass is (report eq. 37) N = (lambda rho T - rho^2 u^2) / (a rho^2)
-+- gamma cos(theta), and the tangential balance (eq. 38) carries the friction
--mu sgn(u - V) N. With theta the independent variable, d/ds = -+ (1/a) d/dtheta, and a -> 0
+normal reaction per unit mass is N = (lambda rho T - rho^2 u^2) / (a rho^2) +- gamma cos(theta),
+and the tangential balance carries the friction -mu sgn(u - V) N (docs/towline.md, "Over a
+support"). With theta the independent variable, d/ds = -+ (1/a) d/dtheta, and a -> 0
 (gravity and inertia along the short wrap drop out against the 1/a terms):
 
     d rho / d theta = +- mu sgn(u - V) rho (q^2 - lambda rho T) / (q^2 - lambda E)     (*)

@@ -17,8 +17,8 @@ speed, the bed sees the tow stop, or be pushed back, once per cycle.
 What it cannot give: stick-slip itself. The steady model has one Coulomb friction
 coefficient with sgn(u - V) (no static/kinetic difference, no velocity weakening), no time
 derivatives on the line, and no dynamics of the bed, so it has no stick-slip to suppress.
-Whether vibration removes stick-slip needs the unsteady equations (report's 34-38) with a
-friction law that has it, and the bed's own response.
+Whether vibration removes stick-slip needs the unsteady band equations (the balances with
+their time derivatives kept) with a friction law that has it, and the bed's own response.
 """
 
 from __future__ import annotations

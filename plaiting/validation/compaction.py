@@ -75,7 +75,7 @@ DEFAULTS = {
     "loads_Pa": [10.0, 30.0, 100.0, 300.0, 1000.0, 2000.0, 4000.0, 7000.0],
     "unloads_Pa": [2000.0, 300.0, 30.0, 10.0],
     "top_pressure_Pa": 30.0,      # the loose top of the column
-    "bottom_density_kg_per_m3": 400.0,  # plant bottom (report)
+    "bottom_density_kg_per_m3": 400.0,  # plant bottom (docs/physics.md §1)
     "janssen_length_m": 1.67,     # lambda_J = w / (2 mu_w K), w 0.5, mu_w 0.3, K 0.5
     "hold_time_s": 0.3,           # per load step, after the target is reached
     "lid_speed_m_per_s": 0.05,    # the servo's fastest lid speed

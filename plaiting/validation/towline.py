@@ -11,16 +11,16 @@ worst check's error divided by its own tolerance (so ``tolerance`` is 1), named 
 1. Capstan: a band pulled slowly (0.06 m/min) over one
    guide, no gravity, nearly inextensible (E0 = 1e9 N): nip tension / exit tension against
    e^(mu theta), relative, tolerance 1e-6. The whole solver runs (shooting for q, angles,
-   lengths), the jump is eq. (39) with the factor rho integrated by solve_ivp. The printed form
-   (without rho) is run on an extensible band (5 % stretch) for comparison: its error is
-   reported, not passed or failed.
-2. Jump integrator: eq. (39) integrated in rho against the closed form of its invariant
+   lengths), the jump is the wrap equation with the factor rho (docs/towline.md, "Over a
+   support") integrated by solve_ivp. The printed form (without rho) is run on an extensible
+   band (5 % stretch) for comparison: its error is reported, not passed or failed.
+2. Jump integrator: the wrap equation integrated in rho against the closed form of its invariant
    (F = lambda T - q^2 / rho grows as e^(mu phi)) on a fast, extensible band with a
    stiffening modulus E = rho^-2; relative, tolerance 1e-7.
 3. Catenary: no supports, E0 = 1e9 N, slow, gravity on: the exit angle, band length and nip
    tension against the catenary through the same two points with the same exit tension
    (40 N; solved independently for its parameter and vertex), relative, tolerance 1e-6.
-4. Shooting from several guesses: the shipped Figure 1 line (the package's copy,
+4. Shooting from several guesses: the shipped plant-schematic line (the package's copy,
    ``scenes/towline_line.toml``) from the chord guess and six
    perturbed ones (flow x0.7 / x1.3, every angle +-0.15 rad, every length x0.9 / x1.15), with
    no continuation: all must converge to the same solution (nip tension spread relative
@@ -79,7 +79,7 @@ def capstan_check(mu: float, wrap_deg: float, rtol: float) -> dict:
     s = summary(sol)
     ratio = s["nip_tension_N"] / s["exit_tension_N"]
     want = math.exp(mu * th)
-    # the printed form of eq. (39) on an extensible band: 10 N on E0 = 200 N is 5 % stretch
+    # the printed form of the wrap equation on an extensible band: 10 N on E0 = 200 N is 5 % stretch
     mat = Material()
     lam = 200.0 / (0.33 * (0.06 / 60) ** 2)
     rho_in = mat.rho_of_T(10.0 / 200.0)
