@@ -66,8 +66,8 @@ def test_tension_quadrature_matches_power_law():
 
 @pytest.mark.parametrize("n", [0.0, 2.0])
 def test_eq39_with_rho_is_capstan_for_effective_tension(n):
-    """Integrated eq. (39) with the factor rho: F_out / F_in = e^(mu phi) to 1e-9, on a fast
-    stretched band; the tau form agrees with the closed form to 1e-9."""
+    """The integrated wrap equation with the factor rho: F_out / F_in = e^(mu phi) to 1e-9,
+    on a fast stretched band; the tau form agrees with the closed form to 1e-9."""
     mat, lam, q, mu, phi = Material(exponent=n), 40.0, 1.0, 0.4, 2.0
     rho_in = mat.rho_of_T(0.12)
     rho_out = jump_rho(mat, lam, q, rho_in, phi, mu)
