@@ -10,7 +10,7 @@ z-interval on an *effective* number of frames,
     N_eff = N / (1 + 2 sum_{k >= 1} rho_x(k) rho_y(k)),
 
 the sum of the product of the two series' autocorrelations over lags up to where either
-first drops below zero (Bretherton et al. 1999, truncated as is usual). With
+first drops below zero (Bretherton et al. 1999, eq. 30, truncated as is usual). With
 N_eff <= 3 there is no interval. A companion "goes with" the tilt when its interval excludes
 zero.
 
