@@ -279,3 +279,25 @@ def test_the_tilt_is_set_beside_each_end_of_the_bed():
     assert b["rise_difference_vs_tilt"]["r"] < -0.8
     lo, hi = b["lift_difference_vs_tilt"]["ci_low"], b["lift_difference_vs_tilt"]["ci_high"]
     assert lo < 0 < hi
+
+
+def test_a_term_that_makes_the_swings_goes_with_the_tilts_rate_not_the_tilt():
+    """The lift's inner-outer difference set to the tilt's rate of change (a swing made by
+    the lift): its r with the tilt itself is ~0, with the rate ~1; the delivery, in phase
+    with the tilt, the other way round."""
+    from plaiting.analysis.bed_budget import summarise
+
+    rng = np.random.default_rng(4)
+    n = 240
+    t = 0.5 * np.arange(1, n + 1)
+    tilt = 6.0 * np.sin(2 * math.pi * t / 7.0) + rng.normal(0.0, 0.2, n)
+    d_lift = 0.01 * np.gradient(tilt, t)
+    ser = {"t_s": t, "rise_inner": 0.2 - 0.002 * tilt, "rise_outer": 0.3 + 0.002 * tilt,
+           "lift_inner": 0.2 + d_lift / 2, "lift_outer": 0.3 - d_lift / 2,
+           "transfer": np.zeros(n), "dn_inner": np.zeros(n), "dn_outer": np.zeros(n),
+           "tilt_deg": tilt}
+    b = summarise(ser)
+    assert b["lift_difference_vs_tilt_rate"]["r"] > 0.95
+    assert abs(b["lift_difference_vs_tilt"]["r"]) < 0.15
+    assert b["rise_difference_vs_tilt"]["r"] < -0.95
+    assert abs(b["rise_difference_vs_tilt_rate"]["r"]) < 0.15

@@ -326,6 +326,12 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
     - ``rise_difference_vs_tilt``, ``lift_difference_vs_tilt``: the tilt's frame-by-frame
       correlation with the rise into the inner half less the outer's, and with the lift off
       the inner half less the outer's (which end of the bed its swings go with);
+    - ``rise_difference_vs_tilt_rate``, ``lift_difference_vs_tilt_rate``: the same
+      differences against the tilt's rate of change (deg/s, ``np.gradient`` of the
+      intervals' tilt over their times). A term that makes or unmakes the swings goes with
+      the rate, a quarter period out of phase with the tilt itself, so its r with the tilt
+      is ~0 however strong the link; the lift counts where the surface line passes a
+      segment, so a moving surface shows in it too;
     - ``profile``: the budget across the duct (:func:`profile`; None without bin counts);
     - ``n_intervals``, ``closure_m_per_s``, ``section_m``.
     """
@@ -349,6 +355,15 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
         out["tilt_deg"], out["rise_inner"] - out["rise_outer"])
     out["lift_difference_vs_tilt"] = correlation(
         out["tilt_deg"], out["lift_inner"] - out["lift_outer"])
+    # a term that drives the swings goes with the tilt's rate, not with the tilt
+    ok = np.isfinite(out["tilt_deg"])
+    rate = np.full(len(tt), np.nan)
+    if ok.sum() >= 3:
+        rate[ok] = np.gradient(out["tilt_deg"][ok], tt[ok])
+    out["rise_difference_vs_tilt_rate"] = correlation(
+        rate, out["rise_inner"] - out["rise_outer"])
+    out["lift_difference_vs_tilt_rate"] = correlation(
+        rate, out["lift_inner"] - out["lift_outer"])
     return out
 
 

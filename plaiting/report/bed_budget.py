@@ -161,7 +161,8 @@ def over_runs(budgets: list[dict]) -> dict:
     for k in SUMMARY:
         v = [b[k] for b in budgets if b.get(k) is not None]
         out[k] = {**mean_ci(v), "min": min(v) if v else None, "max": max(v) if v else None}
-    for k in ("transfer_vs_tilt", "rise_difference_vs_tilt", "lift_difference_vs_tilt"):
+    for k in ("transfer_vs_tilt", "rise_difference_vs_tilt", "lift_difference_vs_tilt",
+              "rise_difference_vs_tilt_rate", "lift_difference_vs_tilt_rate"):
         out[k] = pooled_correlation([b["budget"][k] for b in budgets])
     sl = [(b["budget"]["transfer_vs_tilt"]["slope"], b["budget"]["transfer_vs_tilt"]
            ["slope_se"]) for b in budgets if b["budget"]["transfer_vs_tilt"]["slope_se"]]
@@ -253,10 +254,13 @@ def markdown(budgets: list[dict]) -> str:
                      f"inner share of {o['rigid_share']:.3f}; a uniform one 0.500")
     for k, name in (("transfer_vs_tilt", "the crossing"),
                     ("rise_difference_vs_tilt", "the bend's delivery, inner less outer"),
-                    ("lift_difference_vs_tilt", "the nip's lift, inner less outer")):
-        c = o[k]
+                    ("lift_difference_vs_tilt", "the nip's lift, inner less outer"),
+                    ("rise_difference_vs_tilt_rate", "the bend's delivery, inner less outer"),
+                    ("lift_difference_vs_tilt_rate", "the nip's lift, inner less outer")):
+        c = o.get(k) or {"r": None}
+        what = "the tilt's rate of change" if k.endswith("_rate") else "the tilt"
         if c["r"] is not None:
-            lines.append(f"- the tilt against {name}, frame by frame, pooled: r {c['r']:+.2f} "
+            lines.append(f"- {what} against {name}, frame by frame, pooled: r {c['r']:+.2f} "
                          f"({_f(c['ci_low'])} to {_f(c['ci_high'])}, {c['runs']} runs, N_eff "
                          f"{c['n_eff']:.0f}, runs disagree p "
                          f"{_f(c['p_heterogeneity'], '{:.2g}')})")
