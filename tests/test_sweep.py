@@ -113,6 +113,12 @@ def test_grid_mode_and_seed_list(tmp_path):
     ('[sweep.parameters]\n"emitter.perod_s" = [2.0]', "did you mean 'period_s'"),
     ('[sweep.parameters]\n"solver.dt_s" = [0.0008, 0.01]', "solver step too long"),
     ('[sweep.parameters]\n"run.seed" = [1, 2]', "use sweep.seeds"),
+    ('mode = "list"\nnames = ["a"]\n[sweep.parameters]\n"emitter.period_s" = [2.0, 3.0]',
+     "sweep.names has 1 names for 2 settings"),
+    ('names = ["a", "b"]\n[sweep.parameters]\n"emitter.period_s" = [2.0, 3.0]',
+     "sweep.names names the settings of a list sweep"),
+    ('mode = "list"\nnames = ["a", "a"]\n[sweep.parameters]\n"emitter.period_s" = [2.0, 3.0]',
+     "invalid value for sweep.names"),
 ])
 def test_bad_sweep_rejected_before_any_run(tmp_path, body, expect):
     p = _write(tmp_path, '[sweep]\nbase = "small.toml"\n' + body + "\n")
@@ -121,6 +127,25 @@ def test_bad_sweep_rejected_before_any_run(tmp_path, body, expect):
     line = err.value.line()
     assert expect in line and "\n" not in line
     assert str(p) in line
+
+
+def test_a_list_sweep_names_its_settings_in_its_plan(tmp_path):
+    """sweep.names: each setting's name beside its values, in the plan the ledger keeps."""
+    from plaiting.sweep.ledger import plan_info
+    from plaiting.sweep.plan import setting_names
+
+    plan = load_sweep(_write(tmp_path, """
+        [sweep]
+        base = "small.toml"
+        mode = "list"
+        names = ["slow arm", "fast arm"]
+        [sweep.parameters]
+        "emitter.period_s" = [2.0, 1.5]
+        """), validate_runs=False)
+    want = [{"name": "slow arm", "params": {"emitter.period_s": 2.0}},
+            {"name": "fast arm", "params": {"emitter.period_s": 1.5}}]
+    assert setting_names(plan) == want
+    assert plan_info(plan, ".", in_ledger=True)["settings"] == want
 
 
 def test_missing_base_and_list_lengths(tmp_path):

@@ -18,7 +18,8 @@ SCN = "[emitter]\nspeed_m_per_min = 30.0\n"
 
 
 def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray,
-            budgets: dict | None = None, nip: dict | None = None) -> Path:
+            budgets: dict | None = None, nip: dict | None = None,
+            settings: list | None = None) -> Path:
     """A ledger of settings {(dwell, seed): mass tilt series (F,)} at frame times ``t``;
     ``budgets``: {(dwell, seed): series.bed_budget} for the entries that carry one."""
     d.mkdir()
@@ -42,8 +43,10 @@ def _ledger(d: Path, series: dict[tuple[float, int], np.ndarray], t: np.ndarray,
         if budgets and (dwell, seed) in budgets:
             e["series"]["bed_budget"] = budgets[(dwell, seed)]
         (d / f"{name}.json").write_text(json.dumps(e))
-    (d / "sweep.json").write_text(json.dumps({"parameters": [KEY], "mode": "list",
-                                              "runs": runs}))
+    plan = {"parameters": [KEY], "mode": "list", "runs": runs}
+    if settings:
+        plan["settings"] = settings
+    (d / "sweep.json").write_text(json.dumps(plan))
     return d
 
 
@@ -153,6 +156,16 @@ def test_the_sweep_page_of_a_list_ledger_carries_the_paired_answer(tmp_path):
     assert "Each setting against the baseline" in page
     assert "data-file='setting_effects.png'" in page and (tmp_path / "rep" /
                                                           "setting_effects.png").exists()
+
+
+def test_settings_named_in_the_plan_are_called_by_their_names(tmp_path):
+    s = {(d, seed): _wiggle(seed + int(10 * d)) for d in (0.0, 0.4) for seed in (1, 2)}
+    named = [{"name": "as laid", "params": {KEY: 0.0}},
+             {"name": "inside-biased", "params": {KEY: 0.4}}]
+    res = variant_effects(_ledger(tmp_path / "led", s, T, settings=named))
+    assert [r["label"] for r in res["settings"]] == ["as laid", "inside-biased"]
+    plain = variant_effects(_ledger(tmp_path / "led2", s, T))
+    assert plain["settings"][1]["label"] == f"{KEY}=0.4"
 
 
 def test_the_effect_figure_draws_each_settings_interval(tmp_path, capsys):

@@ -180,7 +180,12 @@ def _inner_share(entry: dict, lo: float, hi: float) -> float | None:
     return inner / tot if tot > 0 else None
 
 
-def _label(params: dict, base: dict) -> str:
+def _label(params: dict, base: dict, named: list[dict] | None = None) -> str:
+    """The setting's name where the plan names it (``sweep.names``), else the keys in which
+    it differs from the baseline (``"baseline"`` for none)."""
+    for s in named or []:
+        if all(params.get(k) == v for k, v in (s.get("params") or {}).items()):
+            return str(s["name"])
     diff = [f"{k}={v}" for k, v in params.items() if base.get(k) != v]
     return "baseline" if not diff else ", ".join(diff)
 
@@ -314,7 +319,8 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
     settings = []
     for i, key in enumerate(points):
         p = by_point[key]
-        row = {"index": i, "label": _label(p["params"], base["params"]), "params": p["params"],
+        row = {"index": i, "label": _label(p["params"], base["params"], info.get("settings")),
+               "params": p["params"],
                "planned": p["planned"], "done": len(p["runs"]),
                "per_seed": [p["runs"][s] for s in sorted(p["runs"])],
                "over_seeds": {st: mean_ci([r[st] for r in p["runs"].values()])

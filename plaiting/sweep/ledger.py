@@ -41,6 +41,7 @@ from pathlib import Path
 
 from dem.io.atomic import remove_temporaries, write_bytes_atomic
 from plaiting.sweep.entry import LEDGER_VERSION, canonical_digest, run_identity
+from plaiting.sweep.plan import setting_names
 
 PLAN_FILE = "sweep.json"
 STALE_TMP_S = 600.0  # a temporary older than this is a killed writer's
@@ -105,6 +106,9 @@ def plan_info(plan, ledger: str, *, in_ledger: bool) -> dict:
                       "scenario_canonical_sha256": canonical_digest(r.scenario_toml)
                       if r.scenario_toml else "",
                       "start_state_sha256": r.start_state_sha256} for r in plan.runs]}
+    names = setting_names(plan)
+    if names:  # what the reports call each setting
+        info["settings"] = names
     info["ledger"] = ledger
     if in_ledger:
         info["ledger_version"] = LEDGER_VERSION

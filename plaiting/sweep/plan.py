@@ -15,6 +15,10 @@ A sweep file is TOML with one ``[sweep]`` table::
     [sweep.set]                  # fixed overrides applied to every run (optional)
     "run.sim_time_s" = 60.0
 
+In list mode ``names`` (optional) gives each setting (the i-th values of every parameter) a
+name the reports use instead of its parameter values, e.g. ``names = ["baseline",
+"inside-biased"]``.
+
 ``ledger`` (optional, relative to the sweep file) names the results ledger, the folder of one
 small entry per finished run meant to be committed (:mod:`plaiting.sweep.ledger`); without it
 the ledger is ``OUT/ledger``.
@@ -51,6 +55,7 @@ from plaiting.scenario import clip, read_toml
 DEFAULT_ANALYSES = ["bed_tilt", "inner_gap", "residence", "layer_order", "density_profile"]
 MAX_RUNS = 100_000  # a sweep of more runs is a typo, not a plan
 MAX_NAME = 150  # longest run-file stem before the parameters are replaced by a hash
+MAX_SETTING_NAME = 60  # longest name of a list-mode setting (sweep.names)
 
 
 class SweepDef(BaseModel):
@@ -71,6 +76,8 @@ class SweepDef(BaseModel):
                                 "every run, 'section.key' -> value")
     ledger: str | None = Field(None, description="results ledger folder, relative to the "
                                "sweep file (default: OUT/ledger)")
+    names: list[str] | None = Field(None, description="list mode: a name per setting (the "
+                                    "i-th values), for the reports")
 
     @field_validator("seeds")
     @classmethod
@@ -95,6 +102,16 @@ class SweepDef(BaseModel):
                 raise ValueError(f"parameter '{key}' has no values")
             if any(isinstance(x, dict | list) for x in values):
                 raise ValueError(f"parameter '{key}': values must be scalars")
+        return v
+
+    @field_validator("names")
+    @classmethod
+    def _names(cls, v):
+        if v is not None:
+            if any(not n.strip() or len(n) > MAX_SETTING_NAME for n in v):
+                raise ValueError(f"each name must be 1 to {MAX_SETTING_NAME} characters")
+            if len(set(v)) != len(v):
+                raise ValueError("the names must differ")
         return v
 
     @property
@@ -212,6 +229,9 @@ def _combinations(sw: SweepDef, where: str) -> list[dict[str, Any]]:
                          f"sweep.parameters {lengths}",
                          "give every parameter the same number of values, or use mode = 'grid'")
     n = next(iter(lengths.values()))
+    if sw.names is not None and len(sw.names) != n:
+        raise InputError(f"sweep.names has {len(sw.names)} names for {n} settings", where,
+                         "give one name per setting (the i-th values of the parameters)")
     return [{k: sw.parameters[k][i] for k in keys} for i in range(n)]
 
 
@@ -249,6 +269,9 @@ def load_sweep(path: str | Path, validate_runs: bool = True) -> SweepPlan:
     if clash:
         raise InputError(f"key '{sorted(clash)[0]}' is both swept and fixed", where,
                          "remove it from [sweep.set] or from [sweep.parameters]")
+    if sw.names is not None and (sw.mode != "list" or not sw.parameters):
+        raise InputError("sweep.names names the settings of a list sweep", where,
+                         "use mode = 'list' with parameters, or leave sweep.names out")
     if "run.seed" in sw.parameters or "run.seed" in sw.set:
         raise InputError("run.seed is set by the sweep", where, "use sweep.seeds instead")
     plan = SweepPlan(p, base, sw, text)
@@ -328,6 +351,17 @@ def validate_run(plan: SweepPlan, spec: RunSpec):
                          f"{exc.where}", exc.fix) from None
 
 
+def setting_names(plan: SweepPlan) -> list[dict]:
+    """[{"name", "params"}] per named setting of a list sweep (``sweep.names``); [] when the
+    sweep names none."""
+    sw = plan.sweep
+    if sw.names is None or sw.mode != "list":
+        return []
+    return [{"name": n, "params": {k: v[i] for k, v in sw.parameters.items()}}
+            for i, n in enumerate(sw.names)]
+
+
 __all__ = ["SweepDef", "RunSpec", "SweepPlan", "load_sweep", "validate_run", "run_name",
+           "setting_names",
            "planned_digest", "start_state_digest", "with_identity",
            "ALWAYS", "DEFAULT_ANALYSES"]
