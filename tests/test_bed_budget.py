@@ -301,3 +301,15 @@ def test_a_term_that_makes_the_swings_goes_with_the_tilts_rate_not_the_tilt():
     assert abs(b["lift_difference_vs_tilt"]["r"]) < 0.15
     assert b["rise_difference_vs_tilt"]["r"] < -0.95
     assert abs(b["rise_difference_vs_tilt_rate"]["r"]) < 0.15
+
+
+def test_the_tilts_rate_is_taken_over_joined_intervals_only():
+    """A known linear tilt (2 deg/s) over intervals with one skipped: the rate is 2 where
+    both neighbours join, NaN at the ends and beside the gap."""
+    from plaiting.analysis.bed_budget import tilt_rate
+
+    t = np.array([0.5, 1.0, 1.5, 2.0, 3.0, 3.5, 4.0])  # the interval ending at 2.5 s skipped
+    r = tilt_rate(t, 2.0 * t, np.full(7, 0.5))
+    assert np.isnan(r[[0, 3, 4, 6]]).all()
+    assert np.allclose(r[[1, 2, 5]], 2.0)
+    assert np.isnan(tilt_rate(t[:2], t[:2])).all()

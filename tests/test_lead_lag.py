@@ -17,7 +17,7 @@ def _ar1(rng, n: int, phi: float = 0.6) -> np.ndarray:
 
 def test_a_known_delay_is_found_where_the_driver_leads():
     """y[k] = -x[k - 2] + noise over ten runs of 60 frames (0.5 s): the strongest link is
-    at +1 s (x leads), negative, and its interval excludes zero; at -1 s nothing goes."""
+    at +1 s (x leads), negative, and its interval excludes zero; at -1 s it is weak."""
     rng = np.random.default_rng(3)
     pairs = []
     for _ in range(10):
@@ -29,8 +29,9 @@ def test_a_known_delay_is_found_where_the_driver_leads():
     i = ll["lag_s"].index(1.0)
     assert ll["r"][i] < -0.5 and ll["goes_with"][i] and ll["ci_high"][i] < 0
     assert ll["x_leads"] == 1.0
-    assert not ll["goes_with"][ll["lag_s"].index(-1.0)] or \
-        abs(ll["r"][ll["lag_s"].index(-1.0)]) < abs(ll["r"][i])
+    # the other way round (y first) the link is x's own memory only: phi^4 of it, weak
+    back = ll["r"][ll["lag_s"].index(-1.0)]
+    assert abs(back) < 0.25 and abs(back) < abs(ll["r"][i]) / 3
 
 
 def test_lagged_pairs_and_their_edges():

@@ -13,11 +13,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _commands() -> list[str]:
-    """Modules of plaiting with a ``main(argv=None)`` that parses arguments."""
+    """Modules of plaiting with a ``main`` that parses arguments."""
     out = []
     for p in sorted((ROOT / "plaiting").rglob("*.py")):
         text = p.read_text()
-        if re.search(r"^def main\(argv", text, re.M) and "Parser(" in text:
+        if re.search(r"^def main\(", text, re.M) and "Parser(" in text:
             out.append(".".join(p.relative_to(ROOT).with_suffix("").parts))
     return out
 
@@ -26,14 +26,26 @@ COMMANDS = _commands()
 
 
 def test_the_module_commands_are_found():
-    assert "plaiting.report.variant_effects" in COMMANDS and len(COMMANDS) >= 15
+    assert "plaiting.report.variant_effects" in COMMANDS and "plaiting.bench.faults" in COMMANDS
+    assert len(COMMANDS) >= 17
+
+
+def test_no_command_line_parses_with_bare_argparse():
+    """Every plaiting module that parses a command line does it with jbox's parser."""
+    bare = [str(p.relative_to(ROOT)) for p in sorted((ROOT / "plaiting").rglob("*.py"))
+            if "argparse.ArgumentParser(" in p.read_text()]
+    assert bare == []
 
 
 @pytest.mark.parametrize("module", COMMANDS)
-def test_an_unknown_option_is_one_line_and_exit_2(module, capsys):
+def test_an_unknown_option_is_one_line_and_exit_2(module, capsys, monkeypatch):
+    import inspect
+
     main = importlib.import_module(module).main
+    monkeypatch.setattr("sys.argv", [module, "--no-such-option"])
+    takes_argv = bool(inspect.signature(main).parameters)
     with pytest.raises(SystemExit) as exc:
-        main(["--no-such-option"])
+        main(["--no-such-option"]) if takes_argv else main()
     assert exc.value.code == 2
     out, err = capsys.readouterr()
     assert out == ""

@@ -171,10 +171,16 @@ def test_among_runs_at_equal_covariate_removes_what_the_covariate_carries():
     assert 0.92 < hit_eff / n_draws < 0.98
     assert 0.92 < hit_slope / n_draws < 0.98
     assert biased / n_draws > 0.8
-    # a run without the covariate is left out; a covariate that does not vary gives none
+    # a run without the covariate is left out (kept, v's effect would be (2 + 7) / 2); a
+    # covariate that does not vary gives none
     one = among_runs([("b", 1, 1.0, 1.0), ("b", 2, 2.0, 1.0), ("v", 1, 3.0, 1.0),
-                      ("v", 2, 5.0, 1.0), ("v", 3, 9.0, None)], "b", covariate=True)
-    assert one["covariate"] is None and math.isclose(one["effects"]["v"]["mean"], 2.5)
+                      ("v", 2, 9.0, None)], "b", covariate=True)
+    assert one["covariate"] is None and math.isclose(one["effects"]["v"]["mean"], 2.0)
+    # x set by the setting (0.8 for every run of v): setting and slope cannot be told apart,
+    # so neither the slope nor v's effect is given, however the noise falls
+    fixed = among_runs([("b", sd, 1.0 + sd + 0.01 * sd * sd, 1.0) for sd in range(4)]
+                       + [("v", sd, 2.0 + sd, 0.8) for sd in range(4)], "b", covariate=True)
+    assert fixed["covariate"] is None and fixed["effects"]["v"]["mean"] is None
 
 
 def _two_way_draws(rng, sds: dict, n_seeds: int, n_draws: int, seed_sd: float = 1.0):

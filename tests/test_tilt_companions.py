@@ -257,3 +257,13 @@ def test_a_nip_that_leads_the_tilt_is_seen_on_the_runs_own_parts():
     assert ll["x_leads"] == 1.0 and ll["r"][ll["lag_s"].index(1.0)] < -0.5
     text = "\n".join(lead_lag_lines(g["lead_lag_own"]))
     assert "| nip_speed_m_per_s |" in text and "+1 s" in text
+    # frames one run lacks (every other one after 270 s) leave holes in the common clock:
+    # the lags stay in seconds (counted in array places, the peak would show at +0.5 s)
+    cut = runs[0]
+    keep = [i for i in range(t.size) if i < 20 or i % 2 == 0]
+    cut["tilt_series"] = {k: [v[i] for i in keep] for k, v in cut["tilt_series"].items()}
+    cut["_companion_series"] = {"nip_speed_m_per_s": cut["_companion_series"][
+        "nip_speed_m_per_s"][keep]}
+    (g,) = shared_over_runs(runs)
+    ll = g["lead_lag_own"]["nip_speed_m_per_s"]
+    assert ll["x_leads"] == 1.0 and ll["lag_s"][-1] == 4.0

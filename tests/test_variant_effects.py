@@ -188,9 +188,11 @@ def test_the_effect_figure_draws_each_settings_interval(tmp_path, capsys):
     png = tmp_path / "e.png"
     assert main([str(led), "--from", "5", "-o", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main([str(led), "-o", str(tmp_path / "nope" / "e.png")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("error: -o") and "\n" not in err
+    capsys.readouterr()
+    for bad in (tmp_path / "nope" / "e.png", tmp_path):
+        assert main([str(led), "-o", str(bad)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: -o") and "\n" not in err
 
 
 def test_runs_sharing_a_trajectory_take_their_noise_from_the_spread_among_runs(tmp_path):

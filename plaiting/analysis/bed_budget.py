@@ -327,8 +327,8 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
       correlation with the rise into the inner half less the outer's, and with the lift off
       the inner half less the outer's (which end of the bed its swings go with);
     - ``rise_difference_vs_tilt_rate``, ``lift_difference_vs_tilt_rate``: the same
-      differences against the tilt's rate of change (deg/s, ``np.gradient`` of the
-      intervals' tilt over their times). A term that makes or unmakes the swings goes with
+      differences against the tilt's rate of change (deg/s, :func:`tilt_rate`: the
+      central difference over joined intervals). A term that makes or unmakes the swings goes with
       the rate, a quarter period out of phase with the tilt itself, so its r with the tilt
       is ~0 however strong the link; the lift counts where the surface line passes a
       segment, so a moving surface shows in it too;
@@ -356,14 +356,31 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
     out["lift_difference_vs_tilt"] = correlation(
         out["tilt_deg"], out["lift_inner"] - out["lift_outer"])
     # a term that drives the swings goes with the tilt's rate, not with the tilt
-    ok = np.isfinite(out["tilt_deg"])
-    rate = np.full(len(tt), np.nan)
-    if ok.sum() >= 3:
-        rate[ok] = np.gradient(out["tilt_deg"][ok], tt[ok])
+    rate = tilt_rate(tt, out["tilt_deg"], np.asarray(series.get("dt_s", []), float)[w]
+                     if "dt_s" in series else None)
     out["rise_difference_vs_tilt_rate"] = correlation(
         rate, out["rise_inner"] - out["rise_outer"])
     out["lift_difference_vs_tilt_rate"] = correlation(
         rate, out["lift_inner"] - out["lift_outer"])
+    return out
+
+
+def tilt_rate(t_s: np.ndarray, tilt_deg: np.ndarray, dt_s: np.ndarray | None = None
+              ) -> np.ndarray:
+    """The tilt's rate of change (deg/s) at each interval (K,): the central difference of
+    its neighbours' tilts where both join it (an interval ends one ``dt_s`` after the one
+    before: no interval skipped between), NaN elsewhere (the ends, gaps, unmeasured tilt).
+    ``dt_s`` (K,): the intervals' lengths (None: the median spacing of ``t_s``)."""
+    t, v = np.asarray(t_s, float), np.asarray(tilt_deg, float)
+    out = np.full(len(t), np.nan)
+    if len(t) < 3:
+        return out
+    d = np.asarray(dt_s, float) if dt_s is not None and len(dt_s) == len(t) else \
+        np.full(len(t), float(np.median(np.diff(t))))
+    step = np.diff(t)
+    joined = np.abs(step - d[1:]) <= 1e-6 * np.maximum(d[1:], 1e-9)  # i joins i + 1
+    both = joined[:-1] & joined[1:]
+    out[1:-1] = np.where(both, (v[2:] - v[:-2]) / (t[2:] - t[:-2]), np.nan)
     return out
 
 
@@ -437,4 +454,4 @@ __all__ = ["BELOW", "INNER", "OUTER", "ABOVE", "GONE", "ZONES", "TERMS", "SERIES
            "bin_codes", "profile_terms", "profile", "mass_surface_line", "mass_surface_columns",
            "SURFACES",
            "BudgetTracker", "budget_series", "summarise", "bed_budget", "run_summary",
-           "as_lists", "run_file_series", "transfer_vs_tilt"]
+           "as_lists", "run_file_series", "transfer_vs_tilt", "tilt_rate"]

@@ -11,8 +11,10 @@ z weighted by N_eff - 3, :func:`~.tilt_companions.pooled_correlation`).
 
 The pooled interval at each lag is as honest as its N_eff: runs forked from one state share
 part of their course, so pass each run's own part (its series less the mean over the runs at
-each frame) where they do. The lags are not independent tests: a peak is read with its
-neighbours, and a link one way at short lags can sit beside the other way's at longer ones.
+each frame) where they do; those own parts sum to zero over the runs, so R runs' pooled
+N_eff is about R / (R - 1) too large (5 % at 21 runs). The lags are not independent tests: a
+peak is read with its neighbours, and a link one way at short lags can sit beside the other
+way's at longer ones.
 Arrays in are (F,) per frame, NaN where a quantity is not measured.
 """
 

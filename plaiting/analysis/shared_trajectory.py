@@ -207,7 +207,8 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True,
 
     ``covariate``: runs are (setting, seed, value, x), and the model gains ``+ gamma (x -
     mean x)`` (a run without a finite x is left out): the effects are then at equal x, and
-    ``covariate`` gives gamma with its SE and t interval. Where x is what a setting changes
+    ``covariate`` gives gamma with its SE and t interval (None where setting and seed leave
+    x no variation of its own, e.g. x set by the setting). Where x is what a setting changes
     (a controller's answer to it), that reads the setting apart from x only as far as gamma
     is one line shared by every setting, which the runs within each setting fix.
     """
@@ -255,7 +256,12 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True,
             out["seed_p"] = float(f_dist.sf(out["seed_f"], df_seed, dof))
     out.update(noise_by_setting([k for k, _, _ in rows], y - X @ beta, X))
     cov = np.linalg.pinv(X.T @ X)
-    if xs is not None and s2 is not None and np.ptp(xs) > 0:
+    # the slope only where the runs fix it: x must vary beyond what setting and seed take
+    # (x set by the setting, as with the pull speed held per setting, leaves it undetermined)
+    e_x = np.zeros(X.shape[1])
+    e_x[-1] = 1.0
+    if xs is not None and s2 is not None and np.ptp(xs) > 0 and \
+            np.allclose(e_x @ np.linalg.pinv(X) @ X, e_x, atol=1e-9):
         g, se = float(beta[-1]), math.sqrt(max(0.0, float(cov[-1, -1])) * s2)
         out["covariate"] = {"slope": g, "se": se, "ci_low": g - t975(dof) * se,
                             "ci_high": g + t975(dof) * se}

@@ -2,7 +2,7 @@
 figure: what a variant sweep answers, at a glance.
 
     python -m plaiting.report.effect_figure results/<sweep> --from 260 [--to T]
-        [--estimator mass|grid|mass_domed] [-o effects.png]
+        [--estimator mass|grid|mass_domed] [--baseline I] [--include-stale] [-o effects.png]
 
 From :func:`plaiting.report.variant_effects.variant_effects` over the ledger alone. One
 panel per statistic (mean tilt, mean |tilt|, share of frames beyond 5 degrees); per setting
@@ -95,19 +95,26 @@ def main(argv=None) -> int:
     ap.add_argument("--from", dest="from_s", type=float, default=None, help="window start (s)")
     ap.add_argument("--to", dest="to_s", type=float, default=None, help="window end (s)")
     ap.add_argument("--estimator", default="mass", choices=list(ESTIMATORS))
+    ap.add_argument("--baseline", type=int, default=0,
+                    help="which setting is the baseline, in the plan's order")
+    ap.add_argument("--include-stale", action="store_true",
+                    help="count entries made by code with another trajectory fingerprint")
     ap.add_argument("-o", "--out", default="effects.png", help="the PNG to write")
     a = ap.parse_args(argv)
-    if not Path(a.out).parent.is_dir():
-        print(f"error: -o: the folder of {a.out} does not exist; give a path in an existing "
-              "folder", file=sys.stderr)
+    out = Path(a.out)
+    if out.is_dir() or not out.parent.is_dir():
+        why = "is a folder" if out.is_dir() else "is in a folder that does not exist"
+        print(f"error: -o: {a.out} {why}; give a PNG file's path in an existing folder",
+              file=sys.stderr)
         return 2
     try:
         res = variant_effects(Path(a.ledger), from_s=a.from_s, to_s=a.to_s,
-                              estimator=a.estimator)
+                              estimator=a.estimator, baseline=a.baseline,
+                              include_stale=a.include_stale)
     except VariantError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(effect_figure(res, Path(a.out)))
+    print(effect_figure(res, out))
     return 0
 
 

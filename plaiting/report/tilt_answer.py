@@ -237,21 +237,40 @@ def shared_over_runs(answers: list[dict]) -> list[dict]:
     return out
 
 
-def _own_parts(runs: list[dict], name: str) -> tuple[np.ndarray, np.ndarray] | None:
+def _own_parts(runs: list[dict], name: str
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The mass tilt and the companion ``name`` of the runs that record it (two or more), on
     one clock, each less its mean at that frame over those runs: (tilt, companion), each
-    (runs, F); None where fewer than two runs have it."""
+    (runs, F), and the clock's times (F,) s; None where fewer than two runs have it."""
     from plaiting.analysis.shared_trajectory import common_clock
 
     have = [a for a in runs if name in a.get("_companion_series", {})]
     if len(have) < 2:
         return None
-    _, T = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in have])
+    t, T = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in have])
     _, C = common_clock([(a["tilt_series"]["t_s"], a["_companion_series"][name])
                          for a in have])
     if not T.size or C.shape != T.shape:
         return None
-    return T - np.nanmean(T, axis=0), C - np.nanmean(C, axis=0)
+    return T - np.nanmean(T, axis=0), C - np.nanmean(C, axis=0), np.asarray(t, float)
+
+
+def _on_uniform_clock(t: np.ndarray, *series: np.ndarray) -> tuple[float, list[np.ndarray]]:
+    """(step s, each (runs, F) series on the uniform clock of the frames' smallest step from
+    t[0], NaN at frames the clock lacks): lags counted in frames are then lags in time. A
+    clock whose times do not fall on that grid gives step 0 (no lags)."""
+    if len(t) < 2:
+        return 0.0, list(series)
+    dt = float(np.min(np.diff(t)))
+    k = np.rint((t - t[0]) / dt).astype(int) if dt > 0 else np.zeros(len(t), int)
+    if dt <= 0 or np.max(np.abs(t - t[0] - k * dt)) > 1e-6 * max(dt, 1.0):
+        return 0.0, list(series)
+    out = []
+    for X in series:
+        Y = np.full((X.shape[0], int(k[-1]) + 1), np.nan)
+        Y[:, k] = X
+        out.append(Y)
+    return dt, out
 
 
 def _own_links(runs: list[dict]) -> dict:
@@ -262,8 +281,8 @@ def _own_links(runs: list[dict]) -> dict:
     for n in names:
         own = _own_parts(runs, n)
         if own is not None:
-            out[n] = pooled_correlation([companions(t, {n: c})[n] for t, c in zip(*own,
-                                                                                 strict=True)])
+            out[n] = pooled_correlation([companions(t, {n: c})[n] for t, c in zip(
+                own[0], own[1], strict=True)])
     return out
 
 
@@ -273,13 +292,14 @@ def _own_lead_lag(runs: list[dict]) -> dict:
     companion leads the tilt)."""
     from plaiting.analysis.lead_lag import lead_lag
 
-    t = np.asarray(runs[0]["tilt_series"]["t_s"], float)
-    frame_s = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     out = {}
     for n in LEAD_LAG:
         own = _own_parts(runs, n)
-        if own is not None and frame_s > 0:
-            out[n] = lead_lag(list(zip(own[1], own[0], strict=True)),
+        if own is None:
+            continue
+        frame_s, (tilt, comp) = _on_uniform_clock(own[2], own[0], own[1])
+        if frame_s > 0:
+            out[n] = lead_lag(list(zip(comp, tilt, strict=True)),
                               int(round(LEAD_LAG_S / frame_s)), frame_s)
     return out
 

@@ -114,8 +114,9 @@ def pull_speed_lines(res: dict) -> list[str]:
         tail = (f"; without {labels.get(int(most[0]), most[0])}'s runs r "
                 f"{most[1]['r']:+.2f} (p {most[1]['p']:.2g}, {most[1]['n']} runs)"
                 if most else "")
-        out.append(f"Over runs, {name} against V / U (the level loop sets it, and it "
-                   f"differs by setting): r {a['r']:+.2f} (p {a['p']:.2g}, {a['n']} runs), "
+        out.append(f"Over runs, {name} against V / U (it differs by setting and seed; "
+                   f"under a level loop the controller sets it): r {a['r']:+.2f} "
+                   f"(p {a['p']:.2g}, {a['n']} runs), "
                    f"{a['slope']:+.2f} ± {a['slope_se']:.2f}° per unit of V / U{tail}.")
         q = (res.get("at_equal_v_over_u") or {}).get(st) or {}
         g, eff = q.get("per_unit_v_over_u"), q.get("effects") or {}
