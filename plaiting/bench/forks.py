@@ -83,7 +83,7 @@ def fork_decorrelation(path_a: str, path_b: str, window_s: float = 2.0,
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.bench.forks",
-                                 description=__doc__.splitlines()[0])
+                description=__doc__.splitlines()[0])
     ap.add_argument("a")
     ap.add_argument("b")
     ap.add_argument("--window", type=float, default=2.0, help="RMS window (s)")

@@ -238,7 +238,7 @@ def main(argv=None) -> int:
     from plaiting.cli_help import Parser
 
     ap = Parser(prog="python -m plaiting.bench.steady",
-                                 description="solver ladder of a steady scene")
+                description="solver ladder of a steady scene")
     ap.add_argument("scene", help="shipped state name or .jbxstate path")
     ap.add_argument("--ladder", nargs="+", required=True, metavar="SxI")
     ap.add_argument("--sim-time", type=float, default=3.0)

@@ -47,7 +47,7 @@ def inlet_shares(path: str, cuts_m, t_from: float = -np.inf, t_to: float = np.in
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.bench.zones",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     ap.add_argument("run")
     ap.add_argument("--from", dest="t_from", type=float, default=-np.inf)
     ap.add_argument("--to", dest="t_to", type=float, default=np.inf)

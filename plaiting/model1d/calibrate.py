@@ -240,7 +240,7 @@ def compare_janssen(row: dict) -> dict:
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.model1d.calibrate",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     ap.add_argument("run", nargs="?", help="J-box run file (with contacts, or the walls' "
                     "load every run file now records)")
     ap.add_argument("--janssen", nargs="*", default=[], help="jbox validate janssen --json files")

@@ -236,7 +236,7 @@ def _print(res: dict) -> None:
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.model1d.density_fit",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     ap.add_argument("run", help="J-box run file")
     ap.add_argument("--from", dest="t_from", type=float, required=True,
                     help="first frame time (s)")

@@ -313,7 +313,7 @@ def profile_lines(pr: dict | None) -> list[str]:
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.report.bed_budget",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     add_window_args(ap, "also every entry of this results ledger that carries the budget")
     ap.add_argument("--section", type=float, default=0.0,
                     help="the bed's bottom, m above the bend's end (default 0)")

@@ -87,18 +87,11 @@ def effect_figure(res: dict, path: Path) -> Path:
 
 
 def main(argv=None) -> int:
-    from plaiting.report.variant_effects import ESTIMATORS, VariantError, variant_effects
+    from plaiting.report.variant_effects import VariantError, add_effect_args, effects_of_args
 
     ap = Parser(prog="python -m plaiting.report.effect_figure",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("ledger", help="a sweep's ledger folder (results/<sweep>/)")
-    ap.add_argument("--from", dest="from_s", type=float, default=None, help="window start (s)")
-    ap.add_argument("--to", dest="to_s", type=float, default=None, help="window end (s)")
-    ap.add_argument("--estimator", default="mass", choices=list(ESTIMATORS))
-    ap.add_argument("--baseline", type=int, default=0,
-                    help="which setting is the baseline, in the plan's order")
-    ap.add_argument("--include-stale", action="store_true",
-                    help="count entries made by code with another trajectory fingerprint")
+                description=__doc__.split("\n\n")[0])
+    add_effect_args(ap)
     ap.add_argument("-o", "--out", default="effects.png", help="the PNG to write")
     a = ap.parse_args(argv)
     out = Path(a.out)
@@ -108,9 +101,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     try:
-        res = variant_effects(Path(a.ledger), from_s=a.from_s, to_s=a.to_s,
-                              estimator=a.estimator, baseline=a.baseline,
-                              include_stale=a.include_stale)
+        res = effects_of_args(a)
     except VariantError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -264,7 +264,7 @@ def markdown(res: dict) -> str:
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.report.lever_check",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     ap.add_argument("--full", nargs="+", required=True, metavar="RUN@T0:T1",
                     help="runs of the full scene, each with its steady window (s)")
     ap.add_argument("--cheap", nargs="+", required=True, metavar="RUN@T0:T1",

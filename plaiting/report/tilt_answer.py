@@ -432,7 +432,7 @@ def markdown(answers: list[dict]) -> str:
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.report.tilt_answer",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     add_window_args(ap, "also every complete entry of this results ledger (no run file read)")
     ap.add_argument("--include-stale", action="store_true",
                     help="with --ledger: count entries made by code with another fingerprint")

@@ -124,7 +124,7 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.report.trim_replay",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     ap.add_argument("entries", nargs="+", help="a ledger folder or ledger entry files")
     ap.add_argument("--from", dest="from_s", type=float, default=None, help="window start (s)")
     ap.add_argument("--to", dest="to_s", type=float, default=None, help="window end (s)")

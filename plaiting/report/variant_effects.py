@@ -364,9 +364,9 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
                          "wall_h_left": med * left / 3600.0 if med is not None else None}}
 
 
-def main(argv=None) -> int:
-    ap = Parser(prog="python -m plaiting.report.variant_effects",
-                                 description=__doc__.split("\n\n")[0])
+def add_effect_args(ap) -> None:
+    """The arguments of :func:`variant_effects` on a command line: the ledger, ``--from``,
+    ``--to``, ``--estimator``, ``--baseline``, ``--include-stale``."""
     ap.add_argument("ledger", help="a sweep's ledger folder (results/<sweep>/)")
     ap.add_argument("--from", dest="from_s", type=float, default=None,
                     help="window start (s): after a fork's parent's frames")
@@ -377,12 +377,24 @@ def main(argv=None) -> int:
                     help="which setting is the baseline, in the plan's order (default 0)")
     ap.add_argument("--include-stale", action="store_true",
                     help="count entries made by code with another trajectory fingerprint")
+
+
+def effects_of_args(a) -> dict:
+    """:func:`variant_effects` of :func:`add_effect_args`' parsed arguments (VariantError
+    for a bad one)."""
+    return variant_effects(Path(a.ledger), from_s=a.from_s, to_s=a.to_s,
+                           estimator=a.estimator, baseline=a.baseline,
+                           include_stale=a.include_stale)
+
+
+def main(argv=None) -> int:
+    ap = Parser(prog="python -m plaiting.report.variant_effects",
+                description=__doc__.split("\n\n")[0])
+    add_effect_args(ap)
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
     try:
-        res = variant_effects(Path(a.ledger), from_s=a.from_s, to_s=a.to_s,
-                              estimator=a.estimator, baseline=a.baseline,
-                              include_stale=a.include_stale)
+        res = effects_of_args(a)
     except VariantError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

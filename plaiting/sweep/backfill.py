@@ -82,7 +82,7 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False) -> list[tuple[
 
 def main(argv=None) -> int:
     ap = Parser(prog="python -m plaiting.sweep.backfill",
-                                 description=__doc__.split("\n\n")[0])
+                description=__doc__.split("\n\n")[0])
     ap.add_argument("ledger", help="a sweep's results ledger (results/<sweep>/)")
     ap.add_argument("runs", help="the sweep folder that holds the entries' run files")
     ap.add_argument("--dry-run", action="store_true", help="say what would be done")
