@@ -356,8 +356,8 @@ def summarise(series: dict, lo: float = -math.inf, hi: float = math.inf,
     out["lift_difference_vs_tilt"] = correlation(
         out["tilt_deg"], out["lift_inner"] - out["lift_outer"])
     # a term that drives the swings goes with the tilt's rate, not with the tilt
-    rate = tilt_rate(tt, out["tilt_deg"], np.asarray(series.get("dt_s", []), float)[w]
-                     if "dt_s" in series else None)
+    rate = tilt_rate(tt, out["tilt_deg"],
+                     np.asarray(series["dt_s"], float)[w] if "dt_s" in series else None)
     out["rise_difference_vs_tilt_rate"] = correlation(
         rate, out["rise_inner"] - out["rise_outer"])
     out["lift_difference_vs_tilt_rate"] = correlation(

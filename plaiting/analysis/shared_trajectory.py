@@ -217,10 +217,9 @@ def among_runs(runs: list[tuple], baseline, by_seed: bool = True,
     def finite(v) -> bool:
         return v is not None and math.isfinite(float(v))
 
-    rows = [(r[0], r[1], float(r[2])) for r in runs
-            if finite(r[2]) and (not covariate or finite(r[3]))]
-    xs = np.array([float(r[3]) for r in runs if finite(r[2]) and finite(r[3])]) \
-        if covariate else None
+    kept = [r for r in runs if finite(r[2]) and (not covariate or finite(r[3]))]
+    rows = [(r[0], r[1], float(r[2])) for r in kept]
+    xs = np.array([float(r[3]) for r in kept]) if covariate else None
     settings = list(dict.fromkeys(k for k, _, _ in rows))
     seeds = list(dict.fromkeys(sd for _, sd, _ in rows)) if by_seed else []
     out = {"s2": None, "dof": None, "seed_f": None, "seed_p": None, "by_setting": {},
