@@ -15,7 +15,7 @@ import pytest
 
 from dem.io.runfile import RunFileWriter, WallPolyline
 from plaiting.analysis.process import ANALYSERS, process_metrics, write_analysis
-from plaiting.sim.run_loop import SERIES_NAMES
+from plaiting.sim.stages import SERIES_NAMES
 
 A, W, H_IN, H_OUT, DEPTH = 0.1, 0.2, 0.6, 0.4, 0.4
 L, T, M = 0.01, 0.005, 0.002

@@ -24,7 +24,7 @@ from plaiting.recording.replay import (
     rerun_executable,
     view,
 )
-from plaiting.sim.run_loop import SERIES_NAMES
+from plaiting.sim.stages import SERIES_NAMES
 from tests.conftest import FAKE_FRAMES, FAKE_L, fake_chain, write_fake_run
 
 L = FAKE_L  # segment length, m

@@ -76,12 +76,12 @@ def _timed_parts():
     """Wall seconds spent in each part of the loop while the block runs, by wrapping the
     callables (restored on exit): ``engine`` (World.step), ``contacts`` (World.contacts),
     ``web_update`` (WebState.update), ``web_push`` (World.set_radii), ``plastic`` (the
-    loop's plastic_step)."""
-    from plaiting.sim import run_loop
+    stages' plastic_step)."""
+    from plaiting.sim import stages
 
     targets = {"engine": (World, "step"), "contacts": (World, "contacts"),
                "web_update": (WebState, "update"), "web_push": (World, "set_radii"),
-               "plastic": (run_loop, "plastic_step")}
+               "plastic": (stages, "plastic_step")}
     spent = dict.fromkeys(targets, 0.0)
     saved = {k: getattr(owner, name) for k, (owner, name) in targets.items()}
 

@@ -6,8 +6,10 @@
   controllers, tow records);
 - :mod:`~plaiting.sim.emitter`, :mod:`~plaiting.sim.puller`, :mod:`~plaiting.sim.level`,
   :mod:`~plaiting.sim.tilt_feedback`: the plaiting arm, the nip, level control and tilt feedback;
-- :mod:`~plaiting.sim.run_loop`: the one loop every run goes through (stages feed, control,
-  pull, step, energy, guards, series, frames, checkpoints), with
+- :mod:`~plaiting.sim.run_loop`: a run from open to close, the one loop every run goes
+  through; :mod:`~plaiting.sim.stages` its stages (feed, control, pull, step, energy,
+  guards, series, frames, checkpoints) and :mod:`~plaiting.sim.frame_write` what a frame
+  writes; with
   :mod:`~plaiting.sim.checkpoint` (resume) and :mod:`~plaiting.sim.state` (packed states,
   forks) and :mod:`~plaiting.sim.run_size` (the run file's size before the first step);
 - :mod:`~plaiting.sim.simulation`: :class:`Simulation`, a run stepped from Python.

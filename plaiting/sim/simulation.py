@@ -3,7 +3,7 @@
 
 A :class:`Simulation` is the run loop of ``jbox run`` held open: it is built from a
 scenario (a path, a dict of tables, or TOML text), starts from empty or from the scenario's
-``run.start_state``, and advances by the same stages (:func:`plaiting.sim.run_loop.advance`),
+``run.start_state``, and advances by the same stages (:func:`plaiting.sim.stages.advance`),
 writing frames, checkpoints and series on the same triggers into a temporary run file. So
 :meth:`save` gives the run file ``jbox run`` writes for the same steps (datasets identical
 bit for bit; only the wall time and the command line differ).
@@ -41,7 +41,7 @@ from dem.heap import frozen_heap
 from dem.triggers import EveryInterval, EverySteps
 from plaiting.errors import InputError
 from plaiting.provenance import versions
-from plaiting.sim import run_loop, state
+from plaiting.sim import run_loop, stages, state
 
 FREEZE_MIN_STEPS = 100  # step() blocks at least this long keep the scene out of the GC's walk
 
@@ -77,7 +77,7 @@ class Simulation:
         writer, scene, start, model = run_loop.open_run(model, self._out)
         self.model = model
         guards = GuardState(replace(GuardLimits(), remedies=run_loop.REMEDIES))
-        self._lp = run_loop.make_loop_state(scene, writer, guards, start, 0.0)
+        self._lp = stages.make_loop_state(scene, writer, guards, start, 0.0)
         self._step = start
         self._start = start
         self._callbacks: list[tuple[Callable, Callable]] = []
@@ -113,7 +113,7 @@ class Simulation:
         # a short one is not worth the collection that freezing starts with
         with frozen_heap() if n >= FREEZE_MIN_STEPS else contextlib.nullcontext():
             for _ in range(n):
-                self._step = run_loop.advance(self._lp, self._step)
+                self._step = stages.advance(self._lp, self._step)
                 for due, fn in self._callbacks:
                     if due(self._step):
                         fn(self)
@@ -217,7 +217,7 @@ class Simulation:
             status, reason = "complete", ""
         else:
             status, reason = "interrupted", f"saved at step {self._step}"
-            run_loop.write_last_frame(lp, self._step)
+            stages.write_last_frame(lp, self._step)
         run_loop.close_run(lp, self._step, status, reason)
         self._closed = True
         shutil.move(self._out, path)
