@@ -6,6 +6,8 @@ the flow, the force balance with inertia neglected, rigid plug where the stress 
 incompressible, or compressible with the 1D model's rho(p).
 Modules: :mod:`~plaiting.continuum.material` (the regularised law),
 :mod:`~plaiting.continuum.mesh` (structured triangle meshes of the box and of the checks),
+:mod:`~plaiting.continuum.problem` (a solve's inputs and its solution),
+:mod:`~plaiting.continuum.quadrature` (the shape functions at the quadrature points),
 :mod:`~plaiting.continuum.stokes` (the FEM solver core), :mod:`~plaiting.continuum.params`
 (inputs from a scenario), :mod:`~plaiting.continuum.jbox` (the box's loads and boundaries),
 :mod:`~plaiting.continuum.answers` (what it answers), :mod:`~plaiting.continuum.checks`

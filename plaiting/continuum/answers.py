@@ -37,7 +37,7 @@ import numpy as np
 from plaiting.continuum.material import YIELD_LEVEL
 from plaiting.continuum.mesh import jbox_counts
 from plaiting.continuum.params import ContinuumParams
-from plaiting.continuum.stokes import Solution
+from plaiting.continuum.problem import Solution
 from plaiting.geometry import WALL_PARTS, JBoxGeometry
 
 SECTION_YIELDED = 0.5  # a cross-section counts as plastic when half of it is yielded

@@ -43,7 +43,8 @@ import numpy as np
 
 from plaiting.continuum.material import PlasticLaw
 from plaiting.continuum.mesh import annulus, rectangle
-from plaiting.continuum.stokes import Problem, Solver, Wall
+from plaiting.continuum.problem import Problem, Wall
+from plaiting.continuum.stokes import Solver
 
 PROFILE_TOL = 0.01
 PLUG_TOL = 0.04  # about half a row of cells of the default mesh (2 h / 32 = 0.0625 h)

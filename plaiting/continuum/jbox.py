@@ -28,7 +28,8 @@ import numpy as np
 
 from plaiting.continuum.mesh import jbox as jbox_mesh
 from plaiting.continuum.params import ContinuumParams, G
-from plaiting.continuum.stokes import ANDERSON_DEPTH, Problem, Solution, Solver, Wall
+from plaiting.continuum.problem import Problem, Solution, Wall
+from plaiting.continuum.stokes import ANDERSON_DEPTH, Solver
 from plaiting.geometry import WALL_PARTS, JBoxGeometry
 
 
@@ -60,7 +61,7 @@ def density_1d(cp: ContinuumParams):
 
 
 def problem(cp: ContinuumParams) -> Problem:
-    """The :class:`~plaiting.continuum.stokes.Problem` of the box (module docstring)."""
+    """The :class:`~plaiting.continuum.problem.Problem` of the box (module docstring)."""
     m = cp.m1d
     mesh = jbox_mesh(m.width_m, m.inner_radius_m, cp.fill_m, cp.bed_m, cp.cell_m)
     v_in = cp.inflow_speed_m_per_s

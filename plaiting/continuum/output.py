@@ -12,7 +12,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from plaiting.continuum.stokes import Solution
+from plaiting.continuum.problem import Solution
 
 VERSION = (2, 2)
 VTK_TRIANGLE = 5

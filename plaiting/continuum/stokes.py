@@ -38,21 +38,27 @@ started from the last. Picard rather than Newton because it is robust from any s
 regularised Bingham law (each step minimises a convex quadratic), needs no derivative of the
 regularisation and of the lagged friction, and the continuation keeps its iteration count
 per level small; its convergence is linear, which the ladder in docs/continuum.md measures.
+Each Picard step is mixed with the past ones (Anderson mixing, depth ANDERSON_DEPTH),
+restarted at each eps level.
+
+Here: the :class:`Solver` (assembly of the saddle-point system, the linear solve, the Picard
+iteration with its continuation) and the Anderson mixing. A solve's inputs and its result
+are :mod:`plaiting.continuum.problem`; the shape functions' arrays at the quadrature points
+that each iteration weighs are :mod:`plaiting.continuum.quadrature`.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
-from skfem import Basis, ElementTriP1, ElementTriP2, ElementVector, FacetBasis
+from skfem import Basis, ElementTriP1, ElementTriP2, ElementVector
 
-from plaiting.continuum.material import PlasticLaw
+from plaiting.continuum.problem import Problem, Solution
+from plaiting.continuum.quadrature import _at, _Cells, _Facets
 
 PENALTY = 1e4  # wall normal penalty kappa = PENALTY * lambda / h
 EPS_STEP = 10.0  # eps continuation: each level eps / 10
@@ -61,182 +67,6 @@ ANDERSON_DEPTH = 5  # Anderson mixing of the Picard map: past iterates kept
 DENSITY_RELAX = 0.15  # compressible: under-relaxation of the lagged density (0.3 stalls at 1e-2)
 PIVOT = 0.1  # SuperLU partial-pivoting threshold: 1.0 fills the factors 3-5 times slower
 PERMC = "COLAMD"  # SuperLU column ordering: the fastest here (MMD orderings 10-300 x slower)
-
-
-@dataclass(frozen=True)
-class Wall:
-    """A wall boundary: friction mu_w (None: no-slip), wall velocity (x (2, n) -> (2, n));
-    the velocity's tangential part drives the tow (Couette's moving cylinder)."""
-
-    friction: float | None
-    velocity: Callable | None = None
-
-
-@dataclass
-class Problem:
-    """One steady solve's inputs (SI units).
-
-    mesh: skfem MeshTri with named boundaries; law: the plastic law; body_m_per_s2: (bx, by);
-    density: rho(p) (kg/m^3, a callable of p in Pa, arrays in and out); compressible: use
-    rho(p) in mass conservation (else rho(p) only weighs the tow); dirichlet: boundary name
-    -> (components (0 = x, 1 = y), x (2, n) -> values (2, n)); walls: boundary name -> Wall;
-    gauge: None, or a boundary name on which the mean p is set to 0 (needed when no
-    boundary is traction-free); rate_scale_per_s: the problem's strain rate (U / w), eps_0;
-    velocity_scale_m_per_s: U, for the slip regularisation delta = SLIP_REG U;
-    fixed_mass_inflow: compressible, the Dirichlet values are those of tow at rho(0) and the
-    mass flux rho u they carry is kept: the speed there is scaled by rho(0) / rho(p), p from
-    the previous iterate (a feed enters at a given mass flow, its speed set by the density
-    it arrives at; with the speed imposed instead, a loaded top would take in more mass);
-    density_field: None, or a known density (points (2, n) m -> (n,) kg/m^3) used instead
-    of rho(p) in gravity and, with compressible, in div(rho u) = 0 (interpolated at the
-    pressure nodes, P1).
-    """
-
-    mesh: object
-    law: PlasticLaw
-    body_m_per_s2: tuple[float, float]
-    density: Callable
-    dirichlet: dict = field(default_factory=dict)
-    walls: dict = field(default_factory=dict)
-    compressible: bool = False
-    gauge: str | None = None
-    rate_scale_per_s: float = 1.0
-    velocity_scale_m_per_s: float = 1.0
-    slip_regularisation: float = 1e-3
-    fixed_mass_inflow: bool = False
-    density_field: Callable | None = None
-
-
-@dataclass
-class Solution:
-    """The converged fields and how they were reached.
-
-    u: velocity dofs (basis_u.N,), p: pressure dofs (basis_p.N,); eps: the final
-    regularisation (1/s); history: one row per Picard iteration (eps, change, wall time);
-    converged: every level met the tolerance; solve_s: wall time.
-    """
-
-    problem: Problem
-    solver: Solver
-    basis_u: Basis
-    basis_p: Basis
-    u: np.ndarray
-    p: np.ndarray
-    eps: float
-    history: list
-    converged: bool
-    solve_s: float
-
-    # -- fields at the cells' quadrature points (cells x points) ---------------------------
-    def rate(self) -> np.ndarray:
-        """|D'| (1/s)."""
-        return self.solver.cell_rate(self.u)
-
-    def p_at(self) -> np.ndarray:
-        return self.solver.cell_p(self.p)
-
-    def viscosity(self) -> np.ndarray:
-        return self.problem.law.viscosity(self.rate(), self.eps, self.p_at())
-
-    def yielded(self) -> np.ndarray:
-        return self.problem.law.yielded(self.rate(), self.eps, self.p_at())
-
-    def density(self) -> np.ndarray:
-        """rho (kg/m^3) at the cells' quadrature points (cells x points)."""
-        if self.solver.rho_fixed is not None:
-            return self.solver.cell_p(self.solver.rho_fixed)
-        return np.asarray(self.problem.density(np.maximum(self.p_at(), 0.0)), float) * \
-            np.ones(self.solver.cells.dx.shape)
-
-    def density_at(self, pts: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """rho (kg/m^3, (n,)) at points (2, n) where the pressure is p (n,) Pa."""
-        if self.solver.rho_fixed is not None:
-            return self.basis_p.probes(pts) @ self.solver.rho_fixed
-        return np.asarray(self.problem.density(np.maximum(p, 0.0)), float) * np.ones(len(p))
-
-    def density_nodes(self) -> np.ndarray:
-        """rho (kg/m^3) at the pressure (P1) nodes, (basis_p.N,)."""
-        if self.solver.rho_fixed is not None:
-            return self.solver.rho_fixed
-        return np.asarray(self.problem.density(np.maximum(self.p, 0.0)), float) * \
-            np.ones(len(self.p))
-
-    def wall_stress(self, name: str):
-        """(x (2, nf, nq), sigma_n, tau_nt, u_t, dx) on wall ``name`` (see Solver.wall_state)."""
-        f = self.solver.walls[name]
-        sig, tau, ut, _ = self.solver.wall_state(name, self.u, self.p, self.eps)
-        return f.x, sig, tau, ut, f.dx
-
-
-def _dev(G):
-    """Deviatoric rate of strain D' from the velocity gradient G (2, 2, ...)."""
-    D = 0.5 * (G + np.swapaxes(G, 0, 1))
-    tr = 0.5 * (D[0, 0] + D[1, 1])
-    Dp = D.copy()
-    Dp[0, 0] = D[0, 0] - tr
-    Dp[1, 1] = D[1, 1] - tr
-    return Dp
-
-
-def _rate(G) -> np.ndarray:
-    Dp = _dev(np.asarray(G))
-    return np.sqrt(Dp[0, 0] ** 2 + Dp[0, 1] ** 2)
-
-
-def _tangent(n):
-    return np.stack([-n[1], n[0]])
-
-
-def _dev_parts(G):
-    """(a, b) = (D'_xx, D'_xy) of a velocity gradient G (2, 2, ...); D'_yy = -a."""
-    return 0.5 * (G[0, 0] - G[1, 1]), 0.5 * (G[0, 1] + G[1, 0])
-
-
-class _Cells:
-    """Per-cell arrays of one basis: shape functions' deviatoric rates, divergence, values."""
-
-    def __init__(self, bu: Basis, bp: Basis):
-        nb = len(bu.basis)
-        G = np.stack([np.asarray(bu.basis[i][0].grad) for i in range(nb)])
-        self.a, self.b = _dev_parts(np.moveaxis(G, 0, 2))  # (nb, nel, nq)
-        self.div = G[:, 0, 0] + G[:, 1, 1]
-        self.val = np.stack([np.asarray(bu.basis[i][0].value) for i in range(nb)])
-        self.psi = np.stack([np.asarray(bp.basis[k][0].value) for k in range(len(bp.basis))])
-        self.dx = np.asarray(bu.dx)
-        self.edofs, self.pdofs = bu.element_dofs, bp.element_dofs
-
-
-class _Facets:
-    """The same on one boundary, with the normal and tangential parts of the shape functions."""
-
-    def __init__(self, mesh, find, elem):
-        fb = FacetBasis(mesh, elem, facets=find, intorder=4)
-        fp = FacetBasis(mesh, ElementTriP1(), facets=find, quadrature=(fb.X, fb.W))
-        self.fb, self.fp = fb, fp
-        nb = len(fb.basis)
-        G = np.stack([np.asarray(fb.basis[i][0].grad) for i in range(nb)])
-        self.a, self.b = _dev_parts(np.moveaxis(G, 0, 2))
-        V = np.stack([np.asarray(fb.basis[i][0].value) for i in range(nb)])  # (nb, 2, nf, nq)
-        n = np.asarray(fb.normals)
-        t = _tangent(n)
-        self.n, self.t = n, t
-        self.vn = np.einsum("icfq,cfq->ifq", V, n)
-        self.vt = np.einsum("icfq,cfq->ifq", V, t)
-        self.val = V
-        self.psi = np.stack([np.asarray(fp.basis[k][0].value) for k in range(len(fp.basis))])
-        self.dx = np.asarray(fb.dx)
-        nodes = mesh.facets[:, find]
-        self.h = np.linalg.norm(mesh.p[:, nodes[1]] - mesh.p[:, nodes[0]], axis=0)[:, None]
-        self.edofs, self.pdofs = fb.element_dofs, fp.element_dofs
-        self.x = np.asarray(fb.global_coordinates().value)  # (2, nf, nq)
-
-
-def _at(dofs_vec, edofs, arr):
-    """Field sum_i c_i arr_i at the quadrature points: arr (nb, ..., nel, nq) -> (..., nel, nq)."""
-    c = dofs_vec[edofs]  # (nb, nel)
-    if arr.ndim == 3:
-        return np.einsum("ie,ieq->eq", c, arr)
-    return np.einsum("ie,iceq->ceq", c, arr)
 
 
 class Solver:
