@@ -17,15 +17,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from skfem import Basis
 
 from plaiting.continuum.material import PlasticLaw
-
-if TYPE_CHECKING:
-    from plaiting.continuum.stokes import Solver
 
 
 @dataclass(frozen=True)
@@ -76,13 +72,14 @@ class Problem:
 class Solution:
     """The converged fields and how they were reached.
 
-    u: velocity dofs (basis_u.N,), p: pressure dofs (basis_p.N,); eps: the final
-    regularisation (1/s); history: one row per Picard iteration (eps, change, wall time);
-    converged: every level met the tolerance; solve_s: wall time.
+    solver: the :class:`~plaiting.continuum.stokes.Solver` that reached it, which the fields
+    below are read through; u: velocity dofs (basis_u.N,), p: pressure dofs (basis_p.N,);
+    eps: the final regularisation (1/s); history: one row per Picard iteration (eps, change,
+    wall time); converged: every level met the tolerance; solve_s: wall time.
     """
 
     problem: Problem
-    solver: Solver
+    solver: object  # the stokes.Solver (not imported here: that module imports this one)
     basis_u: Basis
     basis_p: Basis
     u: np.ndarray
