@@ -34,7 +34,7 @@ PREFIXES = [
     ("plaiting.continuum.cli", 7),
     ("plaiting.bench.faults", 7), ("plaiting.bench.faults_writes", 7),
     ("plaiting.bench.fault_tools", 7),
-    ("plaiting.cli", 7), ("plaiting.sweep.cli", 7),
+    ("plaiting.cli", 7), ("plaiting.cli_commands", 7), ("plaiting.sweep.cli", 7),
     ("plaiting.report.cli", 7),
     ("plaiting.validation.cli", 7),
     ("plaiting.report", 6), ("plaiting.report.sweep_sources", 6),

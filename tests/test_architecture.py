@@ -135,7 +135,7 @@ def test_no_import_from_a_lower_floor_to_a_higher_one():
 
 def test_every_reader_of_metrics_uses_the_one_entry_point():
     g = import_graph()
-    users = {"plaiting.api", "plaiting.cli", "plaiting.report.run_pages",
+    users = {"plaiting.api", "plaiting.cli_commands", "plaiting.report.run_pages",
              "plaiting.report.sweep_sources", "plaiting.sweep.task", "plaiting.bench.forks"}
     assert {m for m in users if "plaiting.metrics" in g[m]} == users
     assert "plaiting.cli" not in g["plaiting.api"]  # the API needs no command to analyse
