@@ -91,11 +91,17 @@ def cmd_run(args) -> int:
         except DiskFull as exc:
             _err(exc.line())
             return 1
-    end = _logged(f"{res.status}: {res.steps} steps, {res.sim_time_s:.2f} s simulated in "
-                  f"{res.wall_s:.1f} s -> {res.path}")
+    return _ended(args, args.output, res, f"{res.status}: {res.steps} steps, "
+                  f"{res.sim_time_s:.2f} s simulated in {res.wall_s:.1f} s -> {res.path}")
+
+
+def _ended(args, out: str, res, line: str) -> int:
+    """The end of a run or resume: its line printed (unless -q) and logged; the exit status
+    (an interrupted run's line says whether it can go on)."""
+    end = _logged(line)
     if not args.quiet:
         print(end)
-    return _interrupted(args.output, res.sim_time_s) if res.status == "interrupted" else 0
+    return _interrupted(out, res.sim_time_s) if res.status == "interrupted" else 0
 
 
 def _interrupted(out: str, t_s: float | None) -> int:
@@ -140,11 +146,8 @@ def cmd_resume(args) -> int:
         except DiskFull as exc:
             _err(exc.line())
             return 1
-    end = _logged(f"{res.status}: resumed to step {res.steps}, {res.sim_time_s:.2f} s "
-                  f"simulated -> {res.path}")
-    if not args.quiet:
-        print(end)
-    return _interrupted(run, res.sim_time_s) if res.status == "interrupted" else 0
+    return _ended(args, run, res, f"{res.status}: resumed to step {res.steps}, "
+                  f"{res.sim_time_s:.2f} s simulated -> {res.path}")
 
 
 def analyse_file(path: str, only: list[str] | None = None) -> dict:

@@ -37,6 +37,10 @@ Every number is finite or None; an object whose headline values are None carries
 in any frame has no inner gap and no bed order (see inner_gap.py, bed_order.py).
 ``only`` restricts the work to the named analysers. ``write_analysis`` stores a result beside
 the run file, with what it analysed (:mod:`plaiting.analysis.stored`).
+
+The analysers that read frames are passes (:mod:`.frame_passes`): each frame is read once and
+handed to every pass asked for; the rest (residence, tension, level hold) read the tow's
+records and the series at the end.
 """
 
 from __future__ import annotations
@@ -52,38 +56,32 @@ from plaiting.geometry import AS_BUILT, JBoxGeometry
 from plaiting.jsonsafe import json_safe
 from plaiting.scenario import stored_tables
 
-from .bed_budget import BudgetTracker, run_summary
-from .bed_mass_tilt import mass_tilt_frame, summarise_mass_tilt
-from .bed_order import (
-    LiftTracker,
-    bed_depths,
-    front_depths,
-    inlet_column_top,
-    inlet_depths,
-    order_stats,
-    summarise_bed_order,
-)
-from .bed_tilt import bed_tilt_frame, default_cell_m, summarise_bed_tilt
-from .bend import BOTTOM, ENTRY, EXIT, BendTracer, bend_displacement
+from .bed_mass_tilt import mass_tilt_frame
+from .bed_tilt import bed_tilt_frame
 from .common import TowShape, null_result
-from .density import centreline_edges, default_ds_m, mass_along_centreline, summarise_density
-from .fields import FieldAccumulator
-from .inner_gap import inner_gap_frame, summarise_inner_gap
-from .layer_order import layer_order
+from .frame_passes import (
+    BendPass,
+    BudgetPass,
+    DensityPass,
+    FieldsPass,
+    FrameView,
+    InnerGapPass,
+    OrderPass,
+    PillowPass,
+    RunInputs,
+    ScrumplePass,
+    StressPass,
+    TiltSeries,
+)
 from .level_hold import level_hold
-from .pillowing import PillowTracker, slipping_groups
 from .residence import residence
-from .scrumple import crimp_wavelength_m, summarise_scrumple, sweep_folds, sweep_windows
-from .stress import StressAccumulator, branch_tensors, force_on_b, wall_forces
 from .tension import tension
 
 ANALYSERS = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
              "density_profile", "stress", "bend_displacement", "pillowing", "tension",
              "level_hold")
 OPTIONAL_ANALYSERS = ("fields", "bed_budget")  # run only when asked for by name
-MIN_ORDER = 20  # segments a bed (or inlet section) needs for its order to count
 LATE_FRACTION = 0.2  # density and stress average over the last 20 % of the run's frames
-SETTLE_FRACTION = 0.5  # scrumple: a sweep's tow is measured half a sweep after it ends
 
 
 def _scenario(f: h5py.File) -> dict:
@@ -146,7 +144,9 @@ def fill_end_s(f: h5py.File, pulled_time_s: np.ndarray) -> float | None:
 def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
     """Every analyser (or those in ``only``) over an open run file; see the module docstring.
 
-    Raises ValueError for an unknown analyser name in ``only`` or a file without /geometry.
+    One read of each frame, handed to every pass asked for (:mod:`.frame_passes`); the bed's
+    fits that several passes share are made once per frame here. Raises ValueError for an
+    unknown analyser name in ``only`` or a file without /geometry.
     """
     t_start = time.perf_counter()
     want = set(ANALYSERS) if only is None else set(only)
@@ -156,275 +156,58 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
                          f"{', '.join(ANALYSERS + OPTIONAL_ANALYSERS)}")
     if "geometry" not in f or "tow" not in f:
         raise ValueError("run file has no /geometry or /tow group: not a J-box run")
-    geom = JBoxGeometry.from_attrs(f["geometry"].attrs)
-    tow = TowShape.from_attrs(f["tow"].attrs)
-    sc = _scenario(f)
-    em, pu = sc.get("emitter", {}), sc.get("puller", {})
-    feed = _speed(em)
-    period = em.get("period_s")
-    arm_on = bool(em.get("enabled", period is not None))
-    tg = f["tow"]
-    laid = tg["laid_time_s"][:] if "laid_time_s" in tg else np.zeros(0)
-    pulled = tg["pulled_time_s"][:] if "pulled_time_s" in tg else np.zeros(0)
-    arc = tg["arc_length_m"][:] if "arc_length_m" in tg else np.zeros(0)
-    rest = tg["rest_angle_rad"][:] if "rest_angle_rad" in tg else np.zeros(0)
     frames = _Frames(f) if "frames" in f else None
     nf = frames.n if frames is not None else 0
+    run = _run_inputs(f, frames.time[:nf] if nf else np.zeros(0))
     cost: dict[str, float] = defaultdict(float)
-    out: dict = {}
 
-    # which frames feed which analyser
+    # the line fit feeds these; the mass-surface fit bed_tilt (and bed_budget reuses it)
     need_tilt = bool(want & {"bed_tilt", "inner_gap", "pillowing", "layer_order", "tension"})
-    budget = (BudgetTracker(geom, tow, len(laid)) if "bed_budget" in want and nf
-              else None)
-    times = frames.time[:nf] if nf else np.zeros(0)
-    late_from = times[-1] - LATE_FRACTION * (times[-1] - times[0]) if nf else 0.0
-    sweeps: dict[int, list[int]] = defaultdict(list)
-    windows, arm_v = np.zeros((0, 2)), None
-    if "scrumple" in want and nf and len(laid):
-        ser = f["series"] if "series" in f else {}
-        t_ser = ser["time_s"][:] if "time_s" in ser else np.zeros(0)
-        x_ser = ser["arm_x_m"][:] if "arm_x_m" in ser else np.zeros(0)
-        t_laid = float(np.nanmax(laid)) if np.isfinite(laid).any() else float("nan")
-        windows, arm_v = sweep_windows(t_ser[: len(x_ser)], x_ser[: len(t_ser)], period, t_laid)
-        windows = windows[windows[:, 1] <= t_laid] if len(windows) else windows
-        for k, (w0, w1) in enumerate(windows):
-            j = int(np.searchsorted(times, w1 + SETTLE_FRACTION * (w1 - w0)))
-            if j < nf:
-                sweeps[j].append(k)
-    crimp = crimp_wavelength_m(rest, tow.segment_length_m)
-    hw = max(1, int(round(crimp / (2 * tow.segment_length_m)))) if math.isfinite(crimp) else 2
-
-    tilt = {"t": np.full(nf, np.nan), "deg": np.full(nf, np.nan), "h": np.full(nf, np.nan)}
-    mass = {k: np.full(nf, np.nan) for k in ("deg", "domed", "h", "dome")}  # bed_mass_tilt
-    gap = {k: np.full(nf, np.nan) for k in ("fb", "fo", "mx", "lg")}
-    edges = centreline_edges(geom, default_ds_m(geom, tow))
-    mass_sum = np.zeros(len(edges) - 1)
-    n_dens = 0
-    stress = StressAccumulator(geom) if "stress" in want else None
-    walls = _wall_parts(f)
-    wall_sum = np.zeros((len(walls), 5))
-    n_wall = 0
-    n_flipped = 0
-    tracer = BendTracer() if "bend_displacement" in want else None
-    pillows = PillowTracker() if "pillowing" in want else None
-    per_sweep: list[dict] = []
-    lifts = LiftTracker(arc, default_cell_m(geom, tow)) if "layer_order" in want else None
-    order_rows: list[tuple[float, float, float, float, float]] = []
-    order_on_bed: list[bool] = []  # per order row: measured in an outlet bed
-    n_front = 0  # frames measured behind the tow's front for want of an outlet bed
-    last_ids, last_pos = np.zeros(0, np.int64), np.zeros((0, 2))
-    fields = None
-    if "fields" in want:
-        fields = FieldAccumulator(geom, tow.segment_length_m, tow.segment_mass_kg)
-        t_fill = fill_end_s(f, pulled) if len(pulled) else None
-        fields_from = t_fill if t_fill is not None else float(late_from)
-
+    tilt = TiltSeries(nf)
+    passes = _passes(want, run, nf, tilt, frames)
+    last = None
     for k in range(nf):
         t0 = time.perf_counter()
-        in_fields = fields is not None and frames.time[k] >= fields_from
-        fr = frames.read(k, velocity=bool(pillows is not None or sweeps.get(k) or in_fields))
-        if in_fields and len(fr["seg_id"]):
-            t1 = time.perf_counter()
-            inside = geom.region_of(fr["position"], **AS_BUILT) >= 0
-            fields.add(fr["t"], fr["position"][inside], fr["velocity"][inside])
-            cost["fields"] += time.perf_counter() - t1
+        t_k = float(frames.time[k])
+        fr = frames.read(k, velocity=any(p.velocity(k, t_k) for p in passes))
         cost["read"] += time.perf_counter() - t0
-        pos, ang, ids = fr["position"], fr["angle"], fr["seg_id"]
-        tilt["t"][k] = fr["t"]
-        bt, mt = None, None
+        ids, pos, ang = fr["seg_id"], fr["position"], fr["angle"]
+        bt = mt = None
         if need_tilt and len(ids):
             t0 = time.perf_counter()
-            bt = bed_tilt_frame(pos, ang, geom, tow)
-            tilt["deg"][k], tilt["h"][k] = bt["deg"], bt["height_m"]
+            bt = bed_tilt_frame(pos, ang, run.geom, run.tow)
             if "bed_tilt" in want:
-                mt = mass_tilt_frame(pos, ang, geom, tow)
-                mass["deg"][k], mass["domed"][k] = mt["deg"], mt["deg_domed"]
-                mass["h"][k], mass["dome"][k] = mt["height_m"], mt["dome_m"]
+                mt = mass_tilt_frame(pos, ang, run.geom, run.tow)
             cost["bed_tilt"] += time.perf_counter() - t0
-        if budget is not None:
+        view = FrameView(k, fr["t"], ids, pos, ang, fr.get("velocity"),
+                         lambda k=k: frames.contacts(k), bt, mt)
+        tilt.add(view)
+        for p in passes:
             t0 = time.perf_counter()
-            budget.add(fr["t"], ids, pos, ang, None if mt is None else (
-                mt["slope"], mt["intercept_m"], mt["deg"], None))  # the same fit, made once
-            cost["bed_budget"] += time.perf_counter() - t0
-        if "inner_gap" in want and len(ids):
-            t0 = time.perf_counter()
-            h_in = bt["intercept_m"] + bt["slope"] * geom.a if bt is not None else float("nan")
-            g = inner_gap_frame(pos, ang, geom, tow, h_in)
-            gap["fb"][k], gap["fo"][k] = g["fraction_of_bend"], g["fraction_of_outlet"]
-            gap["mx"][k], gap["lg"][k] = g["max_m"], g["longest_m"]
-            cost["inner_gap"] += time.perf_counter() - t0
-        if pillows is not None:
-            t0 = time.perf_counter()
-            ok_bed = bt is not None and math.isfinite(bt["slope"]) and abs(bt["deg"]) >= 1.0
-            pillows.add(fr["t"], slipping_groups(ids, pos, fr["velocity"], bt["slope"],
-                                                 bt["intercept_m"], geom, tow)
-                        if ok_bed else None)
-            cost["pillowing"] += time.perf_counter() - t0
-        if lifts is not None and bt is not None and len(laid):
-            t0 = time.perf_counter()
-            ok_id = ids < len(laid)
-            lt_f = laid[np.clip(ids, 0, len(laid) - 1)]
-            d_bed = np.full(len(ids), np.nan)
-            if math.isfinite(bt["slope"]):
-                d_bed = bed_depths(pos, geom, bt["slope"], bt["intercept_m"])
-            on_bed = np.count_nonzero(np.isfinite(d_bed) & ok_id) >= MIN_ORDER
-            if not on_bed:  # no outlet bed: depth along the path behind the tow's front
-                d_bed, _ = front_depths(pos, geom, geom.width_m)
-            d_bed[~ok_id] = np.nan
-            lifts.add(fr["t"], ids, d_bed)
-            n_front += int(not on_bed)
-            m = np.isfinite(d_bed)
-            tau_b, inv_b, _ = order_stats(d_bed[m], lt_f[m]) if m.sum() >= MIN_ORDER else (
-                math.nan, math.nan, 0)
-            d_in = inlet_depths(pos, geom, geom.width_m, inlet_column_top(pos, geom))
-            m = np.isfinite(d_in) & ok_id
-            # the inlet fills from the top: latest-laid on top, so -laid keeps +1 = plug order
-            tau_i, inv_i, _ = order_stats(d_in[m], -lt_f[m]) if m.sum() >= MIN_ORDER else (
-                math.nan, math.nan, 0)
-            order_rows.append((fr["t"], tau_b, inv_b, tau_i, inv_i))
-            order_on_bed.append(bool(on_bed))
-            cost["layer_order"] += time.perf_counter() - t0
-        if tracer is not None:
-            t0 = time.perf_counter()
-            tracer.add(fr["t"], ids, pos)
-            cost["bend_displacement"] += time.perf_counter() - t0
-        if k in sweeps:
-            t0 = time.perf_counter()
-            inlet = geom.region_of(pos, **AS_BUILT) >= 0  # landed anywhere in the box
-            if feed and "velocity" in fr:
-                inlet &= np.hypot(*fr["velocity"].T) < 0.5 * feed
-            for s in sweeps[k]:
-                lt = laid[np.clip(ids, 0, len(laid) - 1)]
-                w0, w1 = windows[s]
-                m = inlet & (lt >= w0) & (lt < w1) & (ids < len(laid))
-                d = sweep_folds(ids[m], pos[m], tow.segment_length_m, hw)
-                d["t_s"], d["duration_s"] = float(w1), float(w1 - w0)
-                per_sweep.append(d)
-            cost["scrumple"] += time.perf_counter() - t0
-        if fr["t"] >= late_from:
-            if "density_profile" in want:
-                t0 = time.perf_counter()
-                mass_sum += mass_along_centreline(pos, ang, geom, tow, edges)
-                n_dens += 1
-                cost["density_profile"] += time.perf_counter() - t0
-            if stress is not None:
-                c = frames.contacts(k)
-                if c is not None:
-                    t0 = time.perf_counter()
-                    force, fl = force_on_b(c["normal"], c["force_N"])
-                    n_flipped += fl
-                    fd, pt = branch_tensors(c["a"], c["b"], c["point_m"], force, ids, pos)
-                    stress.add(fd, pt)
-                    if walls:
-                        wall_sum += wall_forces(c["a"], c["b"], c["normal"], force, len(walls))
-                        n_wall += 1
-                    cost["stress"] += time.perf_counter() - t0
-        last_ids, last_pos = ids, pos
+            p.add(view)
+            cost[p.name] += time.perf_counter() - t0
+        last = view
 
-    if "bed_tilt" in want:
-        out["bed_tilt"] = summarise_bed_tilt(tilt["t"], tilt["deg"], tilt["h"],
-                                             fill_end_s(f, pulled))
-        out["bed_tilt"].update(summarise_mass_tilt(tilt["t"], tilt["deg"], mass["deg"],
-                                                   mass["domed"], mass["h"], mass["dome"],
-                                                   fill_end_s(f, pulled)))
-    if "inner_gap" in want:
-        out["inner_gap"] = summarise_inner_gap(tilt["t"], gap["fb"], gap["fo"], gap["mx"],
-                                               gap["lg"], np.isfinite(tilt["deg"]))
-    if "scrumple" in want:
-        if not arm_on:
-            arm_v = 0.0  # the tow falls freely: windows of t_p / 2, no excess-length check
-        elif arm_v is None and period:
-            arm_v = 2.0 * geom.width_m / float(period)
-        if not per_sweep and not len(windows):
-            out["scrumple"] = null_result("no arm path and no [emitter] period_s: no sweeps",
-                                          ("length_m", "fold_counts"))
-        else:
-            out["scrumple"] = summarise_scrumple(per_sweep, feed or 0.0, arm_v or 0.0,
-                                                 geom.width_m, crimp)
-        out["scrumple"]["arm_enabled"] = arm_on
-        out["scrumple"]["arm_speed_m_per_s"] = arm_v
-    if "layer_order" in want:
+    out: dict = {}
+    done = {p.name: p for p in passes}
+    for name in FINISH_ORDER:
+        if name not in want:
+            continue
         t0 = time.perf_counter()
-        lo = layer_order(laid, pulled, arc, tow.segment_length_m)
-        lo["plaiting_layer_length_m"] = feed * float(period) / 2 if feed and period else None
-        sl = out.get("scrumple", {}).get("length_m")
-        lo["scrumple_length_m"] = sl
-        if sl is None and "scrumple" in out:
-            lo["scrumple_length_m_reason"] = "not measured: " + out["scrumple"].get(
-                "reason", "no scrumple length")
-        if lifts is not None:
-            lo.update(summarise_bed_order(np.array(order_rows).reshape(-1, 5), lifts, pulled,
-                                          tow.segment_length_m, sl,
-                                          lo["plaiting_layer_length_m"],
-                                          np.array(order_on_bed, bool)))
-            lo["bed_order"]["frames_behind_front"] = n_front
-        out["layer_order"] = lo
-        cost["layer_order"] += time.perf_counter() - t0
-    if "residence" in want:
-        n_in = None
-        if nf:
-            inside = geom.region_of(last_pos, **AS_BUILT) >= 0
-            n_in = int(np.count_nonzero(inside)) if len(last_ids) else 0
-        out["residence"] = residence(laid, pulled, tow.segment_length_m, feed, n_in)
-        out["residence"]["feed_speed_m_per_s"] = feed
-        out["residence"]["puller_speed_m_per_s"] = _speed(pu)
-    if "density_profile" in want:
-        t_to = float(times[-1]) if nf else float("nan")
-        out["density_profile"] = summarise_density(mass_sum, n_dens, edges, geom,
-                                                   float(late_from), t_to)
-    if stress is not None:
-        if frames is None or frames.c is None:
-            out["stress"] = {"p_Pa": None, "tau_Pa": None, "walls": None,
-                             "reason": "run recorded no contacts (/contacts absent)"}
-        else:
-            st = stress.result()
-            st["walls"] = [
-                {"name": name, "part_index": idx, "normal_N": wall_sum[idx, 2] / n_wall,
-                 "shear_N": wall_sum[idx, 3] / n_wall,
-                 "force_N": [wall_sum[idx, 0] / n_wall, wall_sum[idx, 1] / n_wall],
-                 "n_contacts_mean": wall_sum[idx, 4] / n_wall}
-                for idx, name in walls.items()
-            ] if n_wall else None
-            st["force_convention"] = (
-                "force_N taken as documented (on b by a)" if n_flipped == 0 else
-                f"force_N pointed against the normals in {n_flipped} of {stress.n_frames} "
-                "frames: taken as the force on a and negated there"
-            )
-            out["stress"] = st
-    if tracer is not None:
-        r = tracer.r
-        out["bend_displacement"] = bend_displacement(r[:, ENTRY], r[:, BOTTOM], geom,
-                                                     r_exit=r[:, EXIT])
-    if pillows is not None:
-        out["pillowing"] = pillows.result()
-    if "tension" in want:
-        t0 = time.perf_counter()
-        ser = f["series"] if "series" in f else {}
-        if "pull_force_N" in ser and "time_s" in ser:
-            n = min(len(ser["time_s"]), len(ser["pull_force_N"]))
-            out["tension"] = tension(
-                ser["time_s"][:n], ser["pull_force_N"][:n],
-                period_s=float(period) if period and arm_on else None,
-                fold_length_m=(out.get("scrumple") or {}).get("length_m"),
-                pull_speed_m_per_s=_speed(pu),
-                pillow_events=(out.get("pillowing") or {}).get("events"),
-                tilt_t_s=tilt["t"], tilt_deg=tilt["deg"])
-        else:
-            out["tension"] = null_result("run recorded no pull force series",
-                                         ("mean_N", "std_N", "peak_frequencies_hz"))
-        cost["tension"] += time.perf_counter() - t0
-    if "level_hold" in want:
-        out["level_hold"] = _level_hold(f, feed)
-    if fields is not None:
-        out["fields"] = fields.result()
-    if "bed_budget" in want:
-        if budget is None:
-            out["bed_budget"] = null_result("run recorded no frames", ("summary",))
-        else:
-            ser = {**budget.series(), "surface": "line"}
-            t_fill = fill_end_s(f, pulled) if len(pulled) else None
-            out["bed_budget"] = {"series": ser, "summary": run_summary(ser, t_fill)}
+        if name == "bed_tilt":
+            out[name] = tilt.result(run, out)
+        elif name == "residence":
+            out[name] = _residence(run, last, nf)
+        elif name == "tension":
+            out[name] = _tension(run, out, tilt)
+        elif name == "level_hold":
+            out[name] = _level_hold(f, run.feed)
+        elif name in done:
+            out[name] = done[name].result(run, out)
+        elif name == "bed_budget":  # no frames, so no pass
+            out[name] = null_result("run recorded no frames", ("summary",))
+        if name in ("layer_order", "tension"):
+            cost[name] += time.perf_counter() - t0
     out["analysis_info"] = {
         "wall_s": time.perf_counter() - t_start,
         "n_frames": int(nf),
@@ -432,6 +215,81 @@ def process_metrics(f: h5py.File, only: set[str] | None = None) -> dict:
         "analysers": sorted(want),
     }
     return json_safe(out)
+
+
+# the order the results are finished (and listed) in: the layer order reads the scrumple
+# length, the tension the pillow events
+FINISH_ORDER = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
+                "density_profile", "stress", "bend_displacement", "pillowing", "tension",
+                "level_hold", "fields", "bed_budget")
+
+
+def _run_inputs(f: h5py.File, times: np.ndarray) -> RunInputs:
+    """What the passes read of the run besides its frames (:class:`.frame_passes.RunInputs`)."""
+    sc = _scenario(f)
+    em, pu = sc.get("emitter", {}), sc.get("puller", {})
+    period = em.get("period_s")
+    tg = f["tow"]
+
+    def col(name):
+        return tg[name][:] if name in tg else np.zeros(0)
+
+    pulled = col("pulled_time_s")
+    return RunInputs(
+        f=f, geom=JBoxGeometry.from_attrs(f["geometry"].attrs),
+        tow=TowShape.from_attrs(f["tow"].attrs), laid=col("laid_time_s"), pulled=pulled,
+        arc=col("arc_length_m"), rest=col("rest_angle_rad"), feed=_speed(em), period=period,
+        arm_on=bool(em.get("enabled", period is not None)), pull_speed=_speed(pu),
+        times=times,
+        late_from=(times[-1] - LATE_FRACTION * (times[-1] - times[0]) if len(times) else 0.0),
+        fill_end=fill_end_s(f, pulled))
+
+
+def _passes(want: set[str], run: RunInputs, nf: int, tilt: TiltSeries, frames) -> list:
+    """The frame passes ``want`` asks for, in the order they take each frame."""
+    make = {
+        "bed_budget": lambda: BudgetPass(run) if nf else None,
+        "inner_gap": lambda: InnerGapPass(run, nf, tilt),
+        "pillowing": lambda: PillowPass(run),
+        "layer_order": lambda: OrderPass(run),
+        "bend_displacement": BendPass,
+        "scrumple": lambda: ScrumplePass(run),
+        "density_profile": lambda: DensityPass(run),
+        "stress": lambda: StressPass(run, _wall_parts(run.f),
+                                     frames is not None and frames.c is not None),
+        "fields": lambda: FieldsPass(run),
+    }
+    made = [make[name]() for name in make if name in want]
+    return [p for p in made if p is not None]
+
+
+def _residence(run: RunInputs, last: FrameView | None, nf: int) -> dict:
+    """Residence times, with the tow left in the box at the last frame."""
+    n_in = None
+    if nf:
+        inside = run.geom.region_of(last.pos, **AS_BUILT) >= 0
+        n_in = int(np.count_nonzero(inside)) if len(last.ids) else 0
+    res = residence(run.laid, run.pulled, run.tow.segment_length_m, run.feed, n_in)
+    res["feed_speed_m_per_s"] = run.feed
+    res["puller_speed_m_per_s"] = run.pull_speed
+    return res
+
+
+def _tension(run: RunInputs, out: dict, tilt: TiltSeries) -> dict:
+    """The pull force's statistics, beside the arm, the folds, the pillows and the tilt."""
+    f = run.f
+    ser = f["series"] if "series" in f else {}
+    if "pull_force_N" not in ser or "time_s" not in ser:
+        return null_result("run recorded no pull force series",
+                           ("mean_N", "std_N", "peak_frequencies_hz"))
+    n = min(len(ser["time_s"]), len(ser["pull_force_N"]))
+    return tension(
+        ser["time_s"][:n], ser["pull_force_N"][:n],
+        period_s=float(run.period) if run.period and run.arm_on else None,
+        fold_length_m=(out.get("scrumple") or {}).get("length_m"),
+        pull_speed_m_per_s=run.pull_speed,
+        pillow_events=(out.get("pillowing") or {}).get("events"),
+        tilt_t_s=tilt.t, tilt_deg=tilt.deg)
 
 
 def _level_hold(f: h5py.File, feed: float | None) -> dict:
