@@ -195,7 +195,7 @@ def load_run(path: str | os.PathLike) -> RunData:
     from dem.io.reader import RunFileError, open_run, resolve
     from dem.io.runfile import FRAME_STATS
     from plaiting.errors import InputError
-    from plaiting.scenario import stored_tables
+    from plaiting.scenario_stored import stored_tables
 
     p = resolve(os.fspath(path))
     try:  # the one checked reader (layout, index, checksums)

@@ -46,6 +46,7 @@ PREFIXES = [
     ("plaiting.sim", 3), ("plaiting.startup", 3),
     ("plaiting.analysis", 2),
     ("plaiting.errors", 1), ("plaiting.scenario", 1), ("plaiting.scenario_sections", 1),
+    ("plaiting.scenario_stored", 1),
     ("plaiting.geometry", 1),
     ("plaiting.provenance", 1), ("plaiting.runlog", 1), ("plaiting.scenario_keys", 1),
     ("plaiting.jsonsafe", 1), ("plaiting.floors", 1), ("plaiting.cli_help", 1),

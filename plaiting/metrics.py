@@ -19,7 +19,7 @@ import h5py
 from plaiting.analysis.process import ANALYSERS, OPTIONAL_ANALYSERS
 from plaiting.analysis.run_metrics import ALWAYS, all_metrics
 from plaiting.errors import InputError, nearest
-from plaiting.scenario import stored_text
+from plaiting.scenario_stored import stored_text
 
 MODEL1D = "model1d"
 KNOWN = (*ALWAYS, *ANALYSERS, *OPTIONAL_ANALYSERS, MODEL1D)  # every name that can be asked for

@@ -6,8 +6,9 @@ their own, see :mod:`plaiting.validation`). ``[solver]``, ``[run]`` and ``[outpu
 exist, with their defaults. The sections themselves, every field with its unit, its default
 and why, are :mod:`plaiting.scenario_sections`; ranges are the plant's, widened for scaled
 model boxes. This module holds what spans sections (the checks of
-one section against another, :class:`ScenarioDef`), reading files and overrides into it, and
-the stored text of a scenario (what a run file keeps, compared key by key).
+one section against another, :class:`ScenarioDef`) and reading files and overrides into it;
+the stored text of a scenario (what a run file keeps, compared key by key) is
+:mod:`plaiting.scenario_stored`.
 
 A file may start with ``base = "other.toml"``: it is then merged over that scenario,
 section by section (process variants say only what differs from the default).
@@ -35,6 +36,8 @@ from pydantic import ConfigDict, ValidationError, model_validator
 
 from plaiting.errors import InputError, nearest
 from plaiting.scenario_sections import (  # the sections; old pickles name them from here
+    RENAMED_SECTIONS,
+    SECTIONS,
     ContinuumDef,
     EmitterDef,
     JBoxDef,
@@ -213,19 +216,6 @@ class ScenarioDef(_Section):
                              f"steps of {dt:g} s|use a shorter run or a longer step")
 
 
-SECTIONS: dict[str, type[_Section]] = {
-    "jbox": JBoxDef,
-    "tow": TowDef,
-    "emitter": EmitterDef,
-    "puller": PullerDef,
-    "tilt_feedback": TiltFeedbackDef,
-    "model1d": Model1DDef,
-    "continuum": ContinuumDef,
-    "level_control": LevelControlDef,
-    "solver": SolverSettings,
-    "run": RunDef,
-    "outputs": OutputsDef,
-}
 CASE_SECTIONS: dict[str, str] = {}
 """Free-form sections of validation scenes: section name -> the case that reads it. Each case
 registers its own (:func:`register_section`, called by :mod:`plaiting.validation` at import);
@@ -311,23 +301,6 @@ def _keyed(exc: InputError, key: str) -> InputError:
     ``--set`` that gave the value instead of the file."""
     exc.key = key
     return exc
-
-
-RENAMED_SECTIONS = {"controller": "tilt_feedback"}
-"""Sections renamed since scenarios were first stored: old name -> new. A scenario file with
-an old name is refused with the new one; a stored scenario (a run file's, a state's, a ledger
-entry's) is read with its sections renamed (:func:`stored_scenario_tables`)."""
-
-
-def renamed_sections(tables: dict) -> dict:
-    """``tables`` with every old section name (:data:`RENAMED_SECTIONS`) under its new one."""
-    return {RENAMED_SECTIONS.get(k, k) if k not in SECTIONS else k: v for k, v in tables.items()}
-
-
-def stored_scenario_tables(text: str) -> dict:
-    """The tables of a stored scenario's TOML text, old section names renamed; raises
-    tomllib.TOMLDecodeError on text that is not TOML."""
-    return renamed_sections(tomllib.loads(text))
 
 
 def validate(raw: dict, where: str) -> ScenarioDef:
@@ -438,83 +411,6 @@ def _override_of(key: str | None, overrides: list[str]) -> str | None:
 
     hits = [o for o in overrides if key and "=" in o and names(o)]
     return hits[-1] if hits else None
-
-
-def stored_text(attrs: Mapping) -> str:
-    """The scenario text a run file (or checkpoint) stores, from its root attributes
-    (``attrs["scenario_toml"]``, bytes or str); "" when there is none."""
-    v = attrs.get("scenario_toml", "")
-    return v.decode() if isinstance(v, bytes) else str(v)
-
-
-def stored_tables(attrs: Mapping) -> dict:
-    """The stored scenario's tables (``{"jbox": {...}, ...}``, not validated), {} when the
-    file stores none or its text is not TOML. Validate with :func:`validate` where the
-    compiled definitions are needed."""
-    try:
-        return stored_scenario_tables(stored_text(attrs))
-    except tomllib.TOMLDecodeError:
-        return {}
-
-
-def section_defaults(section: str) -> dict:
-    """Schema defaults of a scenario section, as the stored TOML writes them."""
-    model = SECTIONS.get(section)
-    if model is None:
-        return {}
-    return {k: f.default for k, f in model.model_fields.items()
-            if f.default is not None and not callable(f.default)}
-
-
-def first_difference(have: dict, want: dict, defaults: dict | None = None) -> str | None:
-    """The first key (sorted) whose value differs between two tables of one section; a key
-    one side lacks counts as equal when the other side holds its default (a key added later
-    keeps the old behaviour at its default)."""
-    defaults = defaults or {}
-    for k in sorted(set(have) | set(want)):
-        if k not in have and k in defaults and want.get(k) == defaults[k]:
-            continue
-        if k not in want and k in defaults and have.get(k) == defaults[k]:
-            continue
-        if have.get(k) != want.get(k):
-            return k
-    return None
-
-
-def scenario_difference(text_a: str, text_b: str) -> str | None:
-    """The first ``section.key`` in which two stored scenario texts differ, with keys one
-    text lacks taken at their defaults (:func:`first_difference`); None when they are the
-    same scenario (one may be written by a version that knew more keys)."""
-    try:
-        a, b = stored_scenario_tables(text_a), stored_scenario_tables(text_b)
-    except tomllib.TOMLDecodeError:
-        return "(scenario text)"
-    for sec in sorted(set(a) | set(b)):
-        ta, tb = a.get(sec, {}), b.get(sec, {})
-        if not isinstance(ta, dict) or not isinstance(tb, dict):
-            if ta != tb:
-                return sec
-            continue
-        key = first_difference(ta, tb, section_defaults(sec))
-        if key is not None:
-            return f"{sec}.{key}"
-    return None
-
-
-def to_toml(scn: ScenarioDef) -> str:
-    """The validated scenario, every default filled in, as TOML text (stored in outputs);
-    written by tomli-w. Absent optional values (derived at compile time) are left out."""
-    import tomli_w
-
-    def drop_none(x):
-        if isinstance(x, dict):
-            return {k: drop_none(v) for k, v in x.items() if v is not None}
-        if isinstance(x, list | tuple):
-            return [drop_none(v) for v in x]
-        return x
-
-    data = {k: drop_none(v) for k, v in scn.model_dump().items() if v is not None}
-    return tomli_w.dumps(data)
 
 
 def _override(key: str, value: Any) -> str:

@@ -328,3 +328,30 @@ class ContinuumDef(_Section):
                                     "that ends a Picard level")
     max_iterations: int = Field(60, ge=1, le=10000, description="Picard iterations per eps "
                                 "level at most")
+
+
+# the table of the scenario's sections: name -> its model
+SECTIONS: dict[str, type[_Section]] = {
+    "jbox": JBoxDef,
+    "tow": TowDef,
+    "emitter": EmitterDef,
+    "puller": PullerDef,
+    "tilt_feedback": TiltFeedbackDef,
+    "model1d": Model1DDef,
+    "continuum": ContinuumDef,
+    "level_control": LevelControlDef,
+    "solver": SolverSettings,
+    "run": RunDef,
+    "outputs": OutputsDef,
+}
+
+
+RENAMED_SECTIONS = {"controller": "tilt_feedback"}
+"""Sections renamed since scenarios were first stored: old name -> new. A scenario file with
+an old name is refused with the new one; a stored scenario (a run file's, a state's, a ledger
+entry's) is read with its sections renamed (:func:`stored_scenario_tables`)."""
+
+
+def renamed_sections(tables: dict) -> dict:
+    """``tables`` with every old section name (:data:`RENAMED_SECTIONS`) under its new one."""
+    return {RENAMED_SECTIONS.get(k, k) if k not in SECTIONS else k: v for k, v in tables.items()}

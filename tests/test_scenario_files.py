@@ -8,7 +8,8 @@ import os
 import pytest
 
 from plaiting.errors import InputError
-from plaiting.scenario import load, to_toml
+from plaiting.scenario import load
+from plaiting.scenario_stored import to_toml
 from plaiting.sim.model import compile_model
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -72,7 +73,7 @@ def test_shipped_bench_scene_is_the_default_scenario():
 def test_scenario_difference_takes_missing_keys_at_their_defaults():
     """Two stored texts are the same scenario when one lacks keys the other holds at their
     defaults (a version that knew fewer keys wrote it); any other value differs."""
-    from plaiting.scenario import scenario_difference, section_defaults
+    from plaiting.scenario_stored import scenario_difference, section_defaults
 
     d = section_defaults("tow")
     assert d["web"] == "rigid"

@@ -12,13 +12,9 @@ import pytest
 from conftest import SMALL
 
 from plaiting.errors import InputError
-from plaiting.scenario import (
-    RENAMED_SECTIONS,
-    load,
-    scenario_difference,
-    stored_tables,
-    to_toml,
-)
+from plaiting.scenario import load
+from plaiting.scenario_sections import RENAMED_SECTIONS
+from plaiting.scenario_stored import scenario_difference, stored_tables, to_toml
 
 
 def _old_text(new_text: str) -> str:

@@ -278,7 +278,7 @@ def test_an_entry_whose_scenario_only_adds_keys_at_defaults_is_the_planned_run(t
     """A version that knows more keys stores them at their defaults: the sweep calls such an
     entry valid, and so does the report from the ledger (the plan's canonical digest); one
     whose added key is not at its default differs."""
-    from plaiting.scenario import scenario_difference
+    from plaiting.scenario_stored import scenario_difference
     from plaiting.sweep.entry import canonical_digest
 
     same = SCN + "[puller]\nnip_offset_m = 0.0\n"

@@ -54,7 +54,7 @@ import numpy as np
 
 from plaiting.geometry import AS_BUILT, JBoxGeometry
 from plaiting.jsonsafe import json_safe
-from plaiting.scenario import stored_tables
+from plaiting.scenario_stored import stored_tables
 
 from .bed_mass_tilt import mass_tilt_frame
 from .bed_tilt import bed_tilt_frame

@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from plaiting.geometry import JBoxGeometry
-from plaiting.scenario import stored_tables
+from plaiting.scenario_stored import stored_tables
 
 from .bed_order import (
     LiftTracker,

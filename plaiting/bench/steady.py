@@ -120,7 +120,7 @@ def bench_scene(scene: str, sim_time_s: float = 2.0, overrides: list[str] | None
         scene = SCENE_ALIASES[scene]
     path = state.resolve(scene)
     head, _ = state.read_header(path)
-    from plaiting.scenario import stored_scenario_tables
+    from plaiting.scenario_stored import stored_scenario_tables
 
     raw = stored_scenario_tables(head["scenario_toml"])
     raw["run"]["start_state"] = scene

@@ -52,7 +52,8 @@ def beside_dem(scenario_toml: str, metrics: dict) -> dict:
     """1D prediction and the DEM's numbers side by side; ``metrics`` the run's analysis."""
     from plaiting.model1d.params import params_from_scenario
     from plaiting.model1d.solve import push, steady
-    from plaiting.scenario import stored_scenario_tables, validate
+    from plaiting.scenario import validate
+    from plaiting.scenario_stored import stored_scenario_tables
 
     try:
         scn = validate(stored_scenario_tables(scenario_toml), "run file scenario")
@@ -107,7 +108,8 @@ def profiles_beside(scenario_toml: str, density: dict) -> list[dict]:
     empty when the run's scenario has no 1D model."""
     from plaiting.model1d.params import params_from_scenario
     from plaiting.model1d.solve import steady
-    from plaiting.scenario import stored_scenario_tables, validate
+    from plaiting.scenario import validate
+    from plaiting.scenario_stored import stored_scenario_tables
 
     try:
         scn = validate(stored_scenario_tables(scenario_toml), "run file scenario")

@@ -42,7 +42,8 @@ from plaiting.model1d.equations import wall_stresses
 from plaiting.model1d.params import params_from_scenario
 from plaiting.model1d.report import wall_forces
 from plaiting.model1d.solve import push, steady
-from plaiting.scenario import stored_tables, validate
+from plaiting.scenario import validate
+from plaiting.scenario_stored import stored_tables
 
 G = STANDARD_GRAVITY_M_PER_S2
 LATE = 0.2

@@ -132,7 +132,8 @@ def column_fit(path: str, t_from_s: float, t_to_s: float | None = None,
     from plaiting.analysis.density import mass_along_centreline
     from plaiting.geometry import AS_BUILT, JBoxGeometry
     from plaiting.model1d.params import params_from_scenario
-    from plaiting.scenario import stored_tables, validate
+    from plaiting.scenario import validate
+    from plaiting.scenario_stored import stored_tables
 
     path = resolve(path)
     try:

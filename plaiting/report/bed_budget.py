@@ -32,7 +32,7 @@ from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.report.run_windows import add_window_args, run_windows
 from plaiting.report.tilt_answer import _f
-from plaiting.scenario import stored_tables
+from plaiting.scenario_stored import stored_tables
 
 SUMMARY = ("rise_inner_share", "lift_inner_share", "transfer_m_per_s", "crossing_fraction",
            "lift_m_per_s", "pulled_m_per_s", "tilt_deg")

@@ -122,7 +122,7 @@ def run_figures(path: str, t0: float, t1: float) -> dict:
     from dem.io.reader import RunFileError, open_run
     from plaiting.analysis.tilt_stats import float_array
     from plaiting.metrics import metrics_of
-    from plaiting.scenario import stored_tables
+    from plaiting.scenario_stored import stored_tables
     from plaiting.sweep.entry import frame_series, step_at_frames
 
     try:

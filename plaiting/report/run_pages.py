@@ -40,7 +40,7 @@ from plaiting.report.html import (
 )
 from plaiting.report.page_head import DEFINITIONS, attr, fill_note, run_header
 from plaiting.report.snapshots import fig_snapshots
-from plaiting.scenario import stored_tables, stored_text
+from plaiting.scenario_stored import stored_tables, stored_text
 
 RUN_ANALYSES = ["bed_tilt", "inner_gap", "density_profile", "residence", "layer_order"]
 RUN_ANALYSES += [a for a in dislocation_figs.ANALYSES if a not in RUN_ANALYSES]

@@ -49,7 +49,7 @@ from plaiting.analysis.tilt_stats import block_mean_se, float_array, mean_ci
 from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.report.run_windows import add_window_args, run_windows
-from plaiting.scenario import stored_tables
+from plaiting.scenario_stored import stored_tables
 
 THRESHOLD_DEG = 5.0
 BLOCK_S = 5.0

@@ -30,7 +30,7 @@ from dem.io.runfile import RunFileWriter, WallPolyline
 from plaiting.geometry import WALL_PARTS
 from plaiting.provenance import versions
 from plaiting.runlog import RunMonitor
-from plaiting.scenario import to_toml
+from plaiting.scenario_stored import to_toml
 from plaiting.sim import checkpoint, state
 from plaiting.sim.frame_write import tow_arrays, write_frame
 from plaiting.sim.model import Model

@@ -31,7 +31,7 @@ from dem.heap import refreeze
 from dem.io.diskspace import ensure_free
 from dem.io.runfile import RunFileWriter
 from dem.triggers import AfterPeriod, EveryInterval, EverySteps
-from plaiting.scenario import stored_text
+from plaiting.scenario_stored import stored_text
 from plaiting.sim import checkpoint, state
 from plaiting.sim.frame_write import write_frame
 from plaiting.sim.model import Model

@@ -55,10 +55,10 @@ from dem.io.atomic import write_bytes_atomic
 from dem.io.framed import FramedError, frame, read_framed
 from dem.web import WebState
 from plaiting.errors import InputError
-from plaiting.scenario import (
+from plaiting.scenario import state_is_path
+from plaiting.scenario_stored import (
     first_difference,
     section_defaults,
-    state_is_path,
     stored_scenario_tables,
     to_toml,
 )

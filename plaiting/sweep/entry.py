@@ -69,11 +69,11 @@ def scenario_digest(text: str) -> str:
 def canonical_digest(text: str) -> str:
     """SHA-256 (hex) of a stored scenario with every key at its default left out (and the
     sections that leave empty): two texts have the same canonical digest exactly when
-    :func:`plaiting.scenario.scenario_difference` finds none, so a scenario stored by a
+    :func:`plaiting.scenario_stored.scenario_difference` finds none, so a scenario stored by a
     version that knew more keys (at their defaults) is the same scenario."""
     import json
 
-    from plaiting.scenario import section_defaults, stored_scenario_tables
+    from plaiting.scenario_stored import section_defaults, stored_scenario_tables
 
     out = {}
     for sec, table in stored_scenario_tables(text).items():

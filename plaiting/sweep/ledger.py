@@ -221,7 +221,7 @@ def _same_modulo_defaults(have: tuple, want: tuple, have_text: str, want_text: s
     """The same run although the scenario digests differ: same seed and start state, and
     texts that differ only by keys one version lacks, at their defaults (a sweep goes on
     across a code change that added keys)."""
-    from plaiting.scenario import scenario_difference
+    from plaiting.scenario_stored import scenario_difference
 
     return (have[1:] == want[1:] and bool(have_text) and bool(want_text)
             and scenario_difference(have_text, want_text) is None)

@@ -298,7 +298,7 @@ def load_sweep(path: str | Path, validate_runs: bool = True) -> SweepPlan:
 def planned_digest(model) -> str:
     """SHA-256 of the scenario text a run of ``model`` stores (its run file's
     ``scenario_toml``)."""
-    from plaiting.scenario import to_toml
+    from plaiting.scenario_stored import to_toml
     from plaiting.sweep.entry import scenario_digest
 
     return scenario_digest(to_toml(model.scenario))
@@ -327,7 +327,7 @@ def start_state_digest(model) -> str:
 
 def with_identity(spec: RunSpec, model) -> RunSpec:
     """``spec`` with the digests that identify its run (scenario text and start state)."""
-    from plaiting.scenario import to_toml
+    from plaiting.scenario_stored import to_toml
 
     return replace(spec, scenario_sha256=planned_digest(model),
                    start_state_sha256=start_state_digest(model),

@@ -65,7 +65,7 @@ def checkpoint_frames(run_path: Path) -> int | None:
 
 def run_lengths(scenario_toml: str) -> tuple[float, float] | None:
     """(run length, frame interval) in simulated s from a validated scenario's text."""
-    from plaiting.scenario import stored_scenario_tables
+    from plaiting.scenario_stored import stored_scenario_tables
 
     try:
         run = stored_scenario_tables(scenario_toml)["run"]

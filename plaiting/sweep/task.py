@@ -59,7 +59,7 @@ def resumable(path: Path, spec: RunSpec) -> bool:
     goes on from the checkpoint instead of starting the run again."""
     from dem.io.reader import open_run
     from plaiting.provenance import versions
-    from plaiting.scenario import scenario_difference, stored_text
+    from plaiting.scenario_stored import scenario_difference, stored_text
     from plaiting.sim import checkpoint
     from plaiting.sweep.entry import scenario_digest
 
