@@ -16,13 +16,12 @@ from plaiting.analysis.bed_budget import (
     GONE,
     INNER,
     OUTER,
-    bed_budget,
     rigid_share,
     terms,
-    transfer_vs_tilt,
     transitions,
     zones,
 )
+from plaiting.analysis.bed_budget_stats import bed_budget, transfer_vs_tilt
 
 GEOM, TOW = analysis_geometry(), analysis_tow()  # a 0.2, b 0.6: mid-line x = 0.4
 DY, DT = 0.01, 0.5
@@ -206,7 +205,8 @@ def test_a_ledger_entry_gives_the_budget_its_run_file_gives():
     nip speed of the window's frames."""
     import json
 
-    from plaiting.analysis.bed_budget import as_lists, budget_series, summarise
+    from plaiting.analysis.bed_budget import as_lists, budget_series
+    from plaiting.analysis.bed_budget_stats import summarise
     from plaiting.report.bed_budget import entry_budget
 
     frames, n = _lattice_frames({"inner": 1, "outer": 3}, 14)
@@ -265,7 +265,7 @@ def test_the_bed_can_end_at_its_columns_rather_than_the_line():
 def test_the_tilt_is_set_beside_each_end_of_the_bed():
     """Series where the tilt swings with the delivery's inner-outer difference and not with
     the lift's: the first link is found (strongly negative), the second is not."""
-    from plaiting.analysis.bed_budget import summarise
+    from plaiting.analysis.bed_budget_stats import summarise
 
     rng = np.random.default_rng(9)
     n = 120
@@ -285,7 +285,7 @@ def test_a_term_that_makes_the_swings_goes_with_the_tilts_rate_not_the_tilt():
     """The lift's inner-outer difference set to the tilt's rate of change (a swing made by
     the lift): its r with the tilt itself is ~0, with the rate ~1; the delivery, in phase
     with the tilt, the other way round."""
-    from plaiting.analysis.bed_budget import summarise
+    from plaiting.analysis.bed_budget_stats import summarise
 
     rng = np.random.default_rng(4)
     n = 240
@@ -306,7 +306,7 @@ def test_a_term_that_makes_the_swings_goes_with_the_tilts_rate_not_the_tilt():
 def test_the_tilts_rate_is_taken_over_joined_intervals_only():
     """A known linear tilt (2 deg/s) over intervals with one skipped: the rate is 2 where
     both neighbours join, NaN at the ends and beside the gap."""
-    from plaiting.analysis.bed_budget import tilt_rate
+    from plaiting.analysis.bed_budget_stats import tilt_rate
 
     t = np.array([0.5, 1.0, 1.5, 2.0, 3.0, 3.5, 4.0])  # the interval ending at 2.5 s skipped
     r = tilt_rate(t, 2.0 * t, np.full(7, 0.5))

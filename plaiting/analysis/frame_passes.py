@@ -33,7 +33,8 @@ import numpy as np
 
 from plaiting.geometry import AS_BUILT, JBoxGeometry
 
-from .bed_budget import BudgetTracker, run_summary
+from .bed_budget import BudgetTracker
+from .bed_budget_stats import run_summary
 from .bed_mass_tilt import summarise_mass_tilt
 from .bed_order import (
     LiftTracker,

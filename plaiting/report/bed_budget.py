@@ -25,7 +25,8 @@ import sys
 
 import numpy as np
 
-from plaiting.analysis.bed_budget import TERMS, run_file_series, summarise
+from plaiting.analysis.bed_budget import TERMS, run_file_series
+from plaiting.analysis.bed_budget_stats import summarise
 from plaiting.analysis.tilt_companions import pooled_correlation
 from plaiting.analysis.tilt_stats import block_mean_se, mean_ci, rows_regression
 from plaiting.cli_help import Parser
