@@ -9,6 +9,10 @@ generated from them); ranges are the plant's widened for scaled model boxes. A s
 its own fields and their combinations; what spans sections, and reading files into these
 models, is :mod:`plaiting.scenario`'s. Types are strict (no string for a number, no 10.0 for
 an integer) and every float is finite.
+
+The table of the sections (:data:`SECTIONS`, name -> model) and the sections renamed since
+scenarios were first stored (:data:`RENAMED_SECTIONS`, :func:`renamed_sections`) are here
+too, so the loader and the stored texts (:mod:`plaiting.scenario_stored`) share one list.
 """
 
 from __future__ import annotations
@@ -349,7 +353,8 @@ SECTIONS: dict[str, type[_Section]] = {
 RENAMED_SECTIONS = {"controller": "tilt_feedback"}
 """Sections renamed since scenarios were first stored: old name -> new. A scenario file with
 an old name is refused with the new one; a stored scenario (a run file's, a state's, a ledger
-entry's) is read with its sections renamed (:func:`stored_scenario_tables`)."""
+entry's) is read with its sections renamed
+(:func:`plaiting.scenario_stored.stored_scenario_tables`)."""
 
 
 def renamed_sections(tables: dict) -> dict:

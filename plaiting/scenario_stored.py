@@ -36,8 +36,8 @@ def stored_text(attrs: Mapping) -> str:
 
 def stored_tables(attrs: Mapping) -> dict:
     """The stored scenario's tables (``{"jbox": {...}, ...}``, not validated), {} when the
-    file stores none or its text is not TOML. Validate with :func:`validate` where the
-    compiled definitions are needed."""
+    file stores none or its text is not TOML. Validate with
+    :func:`plaiting.scenario.validate` where the compiled definitions are needed."""
     try:
         return stored_scenario_tables(stored_text(attrs))
     except tomllib.TOMLDecodeError:

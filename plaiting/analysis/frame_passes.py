@@ -86,7 +86,8 @@ class FrameView:
     """Frame ``k`` at time ``t`` (s): ``ids`` (n,), ``pos`` (n, 2) m, ``ang`` (n,) rad,
     ``vel`` (n, 2) m/s or None when no pass asked for it, ``contacts`` (a callable: the
     frame's contact table or None), and the fits the driver made once: ``bt`` (line),
-    ``mt`` (mass surface), each None when not made."""
+    ``mt`` (mass surface), each None when not made. Every pass gets the same arrays: a pass
+    reads them, never writes them."""
 
     k: int
     t: float

@@ -39,8 +39,11 @@ in any frame has no inner gap and no bed order (see inner_gap.py, bed_order.py).
 the run file, with what it analysed (:mod:`plaiting.analysis.stored`).
 
 The analysers that read frames are passes (:mod:`.frame_passes`): each frame is read once and
-handed to every pass asked for; the rest (residence, tension, level hold) read the tow's
-records and the series at the end.
+handed to every pass asked for, with the bed's fits this driver makes once per frame (the
+tilt series they feed is bed_tilt's); the rest read the tow's records and the series at the
+end (residence the last frame too, tension the tilt series and the pillow events, level
+hold the level controller's readings). ``analysis_info.seconds`` times each pass asked for,
+``read`` the frame reads alone.
 """
 
 from __future__ import annotations
