@@ -180,7 +180,7 @@ def _inner_share(entry: dict, lo: float, hi: float) -> float | None:
     return inner / tot if tot > 0 else None
 
 
-def _label(params: dict, base: dict, named: list[dict] | None = None) -> str:
+def setting_label(params: dict, base: dict, named: list[dict] | None = None) -> str:
     """The setting's name where the plan names it (``sweep.names``), else the keys in which
     it differs from the baseline (``"baseline"`` for none)."""
     for s in named or []:
@@ -319,7 +319,8 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
     settings = []
     for i, key in enumerate(points):
         p = by_point[key]
-        row = {"index": i, "label": _label(p["params"], base["params"], info.get("settings")),
+        row = {"index": i,
+               "label": setting_label(p["params"], base["params"], info.get("settings")),
                "params": p["params"],
                "planned": p["planned"], "done": len(p["runs"]),
                "per_seed": [p["runs"][s] for s in sorted(p["runs"])],

@@ -1,0 +1,239 @@
+"""Layer order and dislocations over a sweep's ledger: do layers leave in the order laid?
+
+Each complete ledger entry carries its run's ``layer_order`` analysis (laid against pulled
+order, the bed's spatial order, the lift depth, the out-of-sequence lengths; see
+:mod:`plaiting.analysis.bed_order`). This report sets the runs side by side, from the entries
+alone:
+
+- per run: the bed's plug order (Kendall tau over the whole run and over the window from
+  ``--from``), the inlet column's, the share of the segments pulled off a measured bed that
+  leave in sequence (and how many there were), the lift depth (mean, p95, max), the p99 of
+  the out-of-sequence length and its peaks, and the share of out-of-sequence lengths near
+  a multiple of the plaiting layer's length U t_p / 2 beside the share a log-uniform spread
+  of lengths would put there;
+- over runs: each figure's mean, sd and range;
+- by setting: the share in sequence and the window's bed order, each setting against the
+  baseline among runs (setting + seed, :func:`plaiting.analysis.shared_trajectory.among_runs`,
+  95 % t intervals on the residual dof);
+- the quantum test: the share near the plaiting layer less the log-uniform share, its mean
+  over runs with a 95 % t interval. Layers that come out in whole plaiting layers would put
+  more lengths there than a spread without a scale does ("excess"); an interval at or below
+  zero is "no quantum".
+
+    python -m plaiting.report.layer_order LEDGER [--from T] [--baseline N] [--json]
+
+Errors (a folder that is not a ledger, a baseline it lacks) are one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from plaiting.analysis.shared_trajectory import among_runs
+from plaiting.analysis.tilt_stats import mean_ci
+from plaiting.cli_help import Parser
+from plaiting.jsonsafe import json_safe
+
+#: the per-run figures summarised over runs, in the order printed
+FIGURES = ("bed_tau_run", "bed_tau_window", "inlet_tau", "in_sequence", "lift_mean_m",
+           "lift_p95_m", "lift_max_m", "oos_p99_m", "near_layer", "near_layer_log_uniform")
+#: the figures fitted by setting against the baseline
+BY_SETTING = ("in_sequence", "bed_tau_window")
+
+
+class LayerOrderError(ValueError):
+    """A bad input (one line)."""
+
+
+def _get(d: dict | None, *keys):
+    for k in keys:
+        d = d.get(k) if isinstance(d, dict) else None
+    return d
+
+
+def run_figures(entry: dict, from_s: float | None = None) -> dict:
+    """One ledger entry's layer-order figures (None where its analysis lacks one); lengths
+    in m, shares as fractions."""
+    lo = _get(entry, "metrics", "layer_order") or {}
+    bo = lo.get("bed_order") or {}
+    t = np.asarray(bo.get("series_t") or [], float)
+    tau = np.asarray([np.nan if v is None else v for v in bo.get("bed_tau_series") or []],
+                     float)
+    win = None
+    if len(t) and len(t) == len(tau):
+        m = np.isfinite(tau) & (t >= (from_s if from_s is not None else -np.inf) - 1e-9)
+        win = float(tau[m].mean()) if m.any() else None
+    oos = lo.get("out_of_sequence_m") or {}
+    lift = lo.get("lift_depth_m") or {}
+    quantum = _get(oos, "quanta", "plaiting_layer") or {}
+    return {"bed_tau_run": lo.get("bed_kendall_tau"), "bed_tau_window": win,
+            "inlet_tau": lo.get("inlet_kendall_tau"),
+            "in_sequence": oos.get("fraction_in_sequence"), "n_measured": oos.get("n"),
+            "lift_mean_m": lift.get("mean"), "lift_p95_m": lift.get("p95"),
+            "lift_max_m": lift.get("max"), "oos_p99_m": _get(oos, "quantiles_m", "p99"),
+            "oos_peaks_m": oos.get("peaks_m") or [],
+            "layer_m": quantum.get("quantum_m") or lo.get("plaiting_layer_length_m"),
+            "near_layer": quantum.get("share_near"),
+            "near_layer_log_uniform": quantum.get("share_log_uniform")}
+
+
+def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: int = 0,
+                       include_stale: bool = False) -> dict:
+    """Per run, over runs, by setting and the quantum test (module docstring), as a dict."""
+    from plaiting.report.sweep_sources import complete_entries, runs_from_ledger
+    from plaiting.report.variant_effects import setting_label
+
+    ledger = Path(ledger)
+    if not ledger.is_dir():
+        raise LayerOrderError(f"ledger: {ledger} is not a folder; give a sweep's ledger "
+                              "folder (results/<sweep>/)")
+    runs, keys, info, _ = runs_from_ledger(ledger, 5.0, include_stale)
+    done = complete_entries(runs, ledger)
+    if not done:
+        raise LayerOrderError(f"ledger: {ledger} holds no complete runs; run the sweep first")
+    points: list[tuple] = []
+    for r in runs:
+        key = tuple(r["params"].get(k) for k in keys)
+        if key not in points:
+            points.append(key)
+    if not 0 <= baseline < len(points):
+        raise LayerOrderError(f"--baseline: {baseline} is not a setting of this sweep; give 0 "
+                              f"to {len(points) - 1} (the plan's order)")
+    base = dict(zip(keys, points[baseline], strict=True))
+    rows = []
+    for r, e in done:
+        i = points.index(tuple(r["params"].get(k) for k in keys))
+        rows.append({"run": r["name"], "seed": r["seed"], "setting": i,
+                     "label": setting_label(r["params"], base, info.get("settings")),
+                     **run_figures(e, from_s)})
+    over = {f: {**mean_ci([x[f] for x in rows]), **_range([x[f] for x in rows])}
+            for f in FIGURES}
+    excess = mean_ci([x["near_layer"] - x["near_layer_log_uniform"] for x in rows
+                      if x["near_layer"] is not None and x["near_layer_log_uniform"] is not None])
+    verdict = None
+    if excess["ci_low"] is not None:
+        verdict = "excess near the plaiting layer" if excess["ci_low"] > 0 else "no quantum"
+    labels = {x["setting"]: x["label"] for x in rows}
+    by_setting = {}
+    for f in BY_SETTING:
+        fit = among_runs([(x["setting"], x["seed"], x[f]) for x in rows], baseline)
+        by_setting[f] = {
+            "dof": fit["dof"],
+            "settings": [{"index": i, "label": labels[i],
+                          **mean_ci([x[f] for x in rows if x["setting"] == i]),
+                          "against_baseline": fit["effects"].get(i) if i != baseline else None}
+                         for i in sorted(labels)]}
+    return {"ledger": str(ledger), "from_s": from_s, "runs": rows, "n_runs": len(rows),
+            "n_planned": len(runs), "n_measured": int(sum(x["n_measured"] or 0 for x in rows)),
+            "over_runs": over, "quantum": {"excess": excess, "verdict": verdict},
+            "by_setting": by_setting}
+
+
+def _range(values) -> dict:
+    v = np.asarray([np.nan if x is None else x for x in values], float)
+    v = v[np.isfinite(v)]
+    return {"min": float(v.min()) if v.size else None, "max": float(v.max()) if v.size else None}
+
+
+def _f(x, fmt: str) -> str:
+    return "n/a" if x is None else fmt.format(x)
+
+
+def _ci(d: dict | None, fmt: str) -> str:
+    if not d or d.get("mean") is None:
+        return "n/a"
+    if d.get("ci_low") is None:
+        return fmt.format(d["mean"])
+    return f"{fmt.format(d['mean'])} ({fmt.format(d['ci_low'])} to {fmt.format(d['ci_high'])})"
+
+
+# how each figure is printed: (label, scale, format)
+SHOWN = {"bed_tau_run": ("bed order tau, whole run", 1, "{:.2f}"),
+         "bed_tau_window": ("bed order tau, window", 1, "{:.2f}"),
+         "inlet_tau": ("inlet column tau", 1, "{:.2f}"),
+         "in_sequence": ("pulled in sequence (%)", 100, "{:.1f}"),
+         "lift_mean_m": ("lift depth, mean (cm)", 100, "{:.2f}"),
+         "lift_p95_m": ("lift depth, p95 (cm)", 100, "{:.2f}"),
+         "lift_max_m": ("lift depth, max (cm)", 100, "{:.1f}"),
+         "oos_p99_m": ("out-of-sequence length, p99 (cm)", 100, "{:.0f}"),
+         "near_layer": ("out-of-sequence lengths near k U t_p / 2 (%)", 100, "{:.1f}"),
+         "near_layer_log_uniform": ("the same for a log-uniform spread (%)", 100, "{:.1f}")}
+
+
+def markdown(res: dict) -> str:
+    """The report as markdown tables."""
+    win = "" if res["from_s"] is None else f", window t >= {res['from_s']:g} s"
+    lines = [f"Layer order over {res['n_runs']} of {res['n_planned']} planned runs "
+             f"({res['ledger']}{win}); {res['n_measured']} segments pulled off a measured bed.",
+             "", "| figure | mean ± sd over runs | range |", "|---|---|---|"]
+    for f in FIGURES:
+        name, k, fmt = SHOWN[f]
+        o = res["over_runs"][f]
+        if o["mean"] is None:
+            lines.append(f"| {name} | n/a | |")
+            continue
+        sd = "" if o["std"] is None else " ± " + fmt.format(k * o["std"])
+        lines.append(f"| {name} | {fmt.format(k * o['mean'])}{sd} | "
+                     f"{fmt.format(k * o['min'])} to {fmt.format(k * o['max'])} |")
+    q = res["quantum"]
+    lines += ["", "Near the plaiting layer less log-uniform, mean over runs (points): "
+              + _ci({k: (None if v is None else 100 * v) if k in ("mean", "ci_low", "ci_high")
+                     else v for k, v in q["excess"].items()}, "{:+.1f}")
+              + f": {q['verdict'] or 'n/a'}."]
+    for f in BY_SETTING:
+        name, k, fmt = SHOWN[f]
+        b = res["by_setting"][f]
+        lines += ["", f"By setting, {name} (against the baseline among runs, setting + seed, "
+                  f"{b['dof']} dof):", "", "| setting | runs | mean | against the baseline |",
+                  "|---|---|---|---|"]
+        for s in b["settings"]:
+            eff = s["against_baseline"]
+            scaled = None if eff is None else {
+                kk: (None if eff.get(kk) is None else k * eff[kk])
+                for kk in ("mean", "ci_low", "ci_high")}
+            lines.append(f"| {s['label']} | {s['n']} | "
+                         f"{_f(None if s['mean'] is None else k * s['mean'], fmt)} | "
+                         f"{'' if scaled is None else _ci(scaled, '{:+' + fmt[2:])} |")
+    lines += ["", "Per run:", "", "| setting | seed | in sequence (%) | segments | bed tau "
+              "(window) | lift p95 (cm) | oos p99 (cm) | peaks (cm) |", "|---|---|---|---|---|"
+              "---|---|---|"]
+    for x in res["runs"]:
+        peaks = ", ".join(f"{100 * p:.0f}" for p in x["oos_peaks_m"][:4])
+        lines.append(
+            f"| {x['label']} | {x['seed']} | "
+            f"{_f(None if x['in_sequence'] is None else 100 * x['in_sequence'], '{:.1f}')} | "
+            f"{_f(x['n_measured'], '{:d}')} | {_f(x['bed_tau_window'], '{:.2f}')} | "
+            f"{_f(None if x['lift_p95_m'] is None else 100 * x['lift_p95_m'], '{:.1f}')} | "
+            f"{_f(None if x['oos_p99_m'] is None else 100 * x['oos_p99_m'], '{:.0f}')} | "
+            f"{peaks} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = Parser(prog="python -m plaiting.report.layer_order",
+                description=__doc__.split("\n\n")[0])
+    ap.add_argument("ledger", help="a sweep's ledger folder (results/<sweep>/)")
+    ap.add_argument("--from", dest="from_s", type=float, default=None,
+                    help="window start (s) of the bed order's window")
+    ap.add_argument("--baseline", type=int, default=0,
+                    help="which setting is the baseline, in the plan's order (default 0)")
+    ap.add_argument("--include-stale", action="store_true",
+                    help="count entries made by code with another trajectory fingerprint")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    a = ap.parse_args(argv)
+    try:
+        res = layer_order_report(Path(a.ledger), from_s=a.from_s, baseline=a.baseline,
+                                 include_stale=a.include_stale)
+    except LayerOrderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(json_safe(res), indent=1) if a.json else markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
