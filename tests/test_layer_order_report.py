@@ -135,3 +135,14 @@ def test_on_the_shipped_ledger_each_run_is_its_entrys_analysis():
         lo = entries[x["run"]]["metrics"]["layer_order"]
         assert x["in_sequence"] == lo["out_of_sequence_m"]["fraction_in_sequence"]
         assert x["bed_tau_run"] == lo["bed_kendall_tau"]
+
+
+def test_the_sweep_page_of_a_ledger_carries_its_layer_order(tmp_path):
+    from plaiting.report.sweep_pages import write_sweep_report
+
+    d = _ledger(tmp_path / "l", _runs(0.0, 0.01, 0.04, seeds=(1, 2, 3)))
+    (tmp_path / "rep").mkdir()
+    write_sweep_report(d, tmp_path / "rep", 5.0, ledger=d, from_s=30.0)
+    page = (tmp_path / "rep" / "index.html").read_text()
+    assert "Layer order and dislocations" in page and "no quantum" in page
+    assert "pulled in sequence (%)" in page

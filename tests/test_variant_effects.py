@@ -156,6 +156,7 @@ def test_the_sweep_page_of_a_list_ledger_carries_the_paired_answer(tmp_path):
     assert "Each setting against the baseline" in page
     assert "data-file='setting_effects.png'" in page and (tmp_path / "rep" /
                                                           "setting_effects.png").exists()
+    assert "Layer order and dislocations" not in page  # its entries carry no layer order
 
 
 def test_settings_named_in_the_plan_are_called_by_their_names(tmp_path):

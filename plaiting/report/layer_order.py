@@ -164,53 +164,96 @@ SHOWN = {"bed_tau_run": ("bed order tau, whole run", 1, "{:.2f}"),
          "near_layer_log_uniform": ("the same for a log-uniform spread (%)", 100, "{:.1f}")}
 
 
-def markdown(res: dict) -> str:
-    """The report as markdown tables."""
+def headline(res: dict) -> str:
+    """The report's first line: runs, window, segments measured."""
     win = "" if res["from_s"] is None else f", window t >= {res['from_s']:g} s"
-    lines = [f"Layer order over {res['n_runs']} of {res['n_planned']} planned runs "
-             f"({res['ledger']}{win}); {res['n_measured']} segments pulled off a measured bed.",
-             "", "| figure | mean ± sd over runs | range |", "|---|---|---|"]
+    return (f"Layer order over {res['n_runs']} of {res['n_planned']} planned runs "
+            f"({res['ledger']}{win}); {res['n_measured']} segments pulled off a measured bed.")
+
+
+def quantum_line(res: dict) -> str:
+    """The quantum test in one line."""
+    q = res["quantum"]
+    pts = {k: (None if v is None else 100 * v) if k in ("mean", "ci_low", "ci_high") else v
+           for k, v in q["excess"].items()}
+    return ("Near the plaiting layer less log-uniform, mean over runs (points): "
+            + _ci(pts, "{:+.1f}") + f": {q['verdict'] or 'n/a'}.")
+
+
+def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
+    """(caption, headers, rows) of each table: over runs, by setting (one per figure of
+    :data:`BY_SETTING`), per run."""
+    over = []
     for f in FIGURES:
         name, k, fmt = SHOWN[f]
         o = res["over_runs"][f]
         if o["mean"] is None:
-            lines.append(f"| {name} | n/a | |")
+            over.append([name, "n/a", ""])
             continue
         sd = "" if o["std"] is None else " ± " + fmt.format(k * o["std"])
-        lines.append(f"| {name} | {fmt.format(k * o['mean'])}{sd} | "
-                     f"{fmt.format(k * o['min'])} to {fmt.format(k * o['max'])} |")
-    q = res["quantum"]
-    lines += ["", "Near the plaiting layer less log-uniform, mean over runs (points): "
-              + _ci({k: (None if v is None else 100 * v) if k in ("mean", "ci_low", "ci_high")
-                     else v for k, v in q["excess"].items()}, "{:+.1f}")
-              + f": {q['verdict'] or 'n/a'}."]
+        over.append([name, f"{fmt.format(k * o['mean'])}{sd}",
+                     f"{fmt.format(k * o['min'])} to {fmt.format(k * o['max'])}"])
+    out = [("", ["figure", "mean ± sd over runs", "range"], over)]
     for f in BY_SETTING:
         name, k, fmt = SHOWN[f]
         b = res["by_setting"][f]
-        lines += ["", f"By setting, {name} (against the baseline among runs, setting + seed, "
-                  f"{b['dof']} dof):", "", "| setting | runs | mean | against the baseline |",
-                  "|---|---|---|---|"]
+        rows = []
         for s in b["settings"]:
             eff = s["against_baseline"]
             scaled = None if eff is None else {
                 kk: (None if eff.get(kk) is None else k * eff[kk])
                 for kk in ("mean", "ci_low", "ci_high")}
-            lines.append(f"| {s['label']} | {s['n']} | "
-                         f"{_f(None if s['mean'] is None else k * s['mean'], fmt)} | "
-                         f"{'' if scaled is None else _ci(scaled, '{:+' + fmt[2:])} |")
-    lines += ["", "Per run:", "", "| setting | seed | in sequence (%) | segments | bed tau "
-              "(window) | lift p95 (cm) | oos p99 (cm) | peaks (cm) |", "|---|---|---|---|---|"
-              "---|---|---|"]
+            rows.append([s["label"], str(s["n"]),
+                         _f(None if s["mean"] is None else k * s["mean"], fmt),
+                         "" if scaled is None else _ci(scaled, "{:+" + fmt[2:])])
+        out.append((f"By setting, {name} (against the baseline among runs, setting + seed, "
+                    f"{b['dof']} dof):", ["setting", "runs", "mean", "against the baseline"],
+                    rows))
+    per = []
     for x in res["runs"]:
-        peaks = ", ".join(f"{100 * p:.0f}" for p in x["oos_peaks_m"][:4])
-        lines.append(
-            f"| {x['label']} | {x['seed']} | "
-            f"{_f(None if x['in_sequence'] is None else 100 * x['in_sequence'], '{:.1f}')} | "
-            f"{_f(x['n_measured'], '{:d}')} | {_f(x['bed_tau_window'], '{:.2f}')} | "
-            f"{_f(None if x['lift_p95_m'] is None else 100 * x['lift_p95_m'], '{:.1f}')} | "
-            f"{_f(None if x['oos_p99_m'] is None else 100 * x['oos_p99_m'], '{:.0f}')} | "
-            f"{peaks} |")
+        per.append([
+            x["label"], str(x["seed"]),
+            _f(None if x["in_sequence"] is None else 100 * x["in_sequence"], "{:.1f}"),
+            _f(x["n_measured"], "{:d}"), _f(x["bed_tau_window"], "{:.2f}"),
+            _f(None if x["lift_p95_m"] is None else 100 * x["lift_p95_m"], "{:.1f}"),
+            _f(None if x["oos_p99_m"] is None else 100 * x["oos_p99_m"], "{:.0f}"),
+            ", ".join(f"{100 * p:.0f}" for p in x["oos_peaks_m"][:4])])
+    out.append(("Per run:", ["setting", "seed", "in sequence (%)", "segments",
+                             "bed tau (window)", "lift p95 (cm)", "oos p99 (cm)",
+                             "peaks (cm)"], per))
+    return out
+
+
+def markdown(res: dict) -> str:
+    """The report as markdown tables."""
+    lines = [headline(res)]
+    for i, (caption, head, rows) in enumerate(tables(res)):
+        if caption:
+            lines += ["", caption]
+        lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        if i == 0:
+            lines += ["", quantum_line(res)]
     return "\n".join(lines)
+
+
+def html_section(ledger: Path, from_s: float | None) -> tuple[str, str] | None:
+    """(title, HTML) of the report for a sweep page; None where the ledger has no complete
+    run with a layer order."""
+    import html
+
+    from plaiting.report.html import table_html
+
+    try:
+        res = layer_order_report(ledger, from_s=from_s)
+    except LayerOrderError:
+        return None
+    if res["over_runs"]["in_sequence"]["mean"] is None:
+        return None
+    body = f"<p>{html.escape(headline(res))} {html.escape(quantum_line(res))}</p>"
+    for caption, head, rows in tables(res):
+        body += (f"<p>{html.escape(caption)}</p>" if caption else "") + table_html(head, rows)
+    return "Layer order and dislocations", body
 
 
 def main(argv=None) -> int:

@@ -379,6 +379,12 @@ def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | N
     figs.append(fig_series(runs, keys, out, threshold))
     sections.append(("Tilt against time, every run", img(out / figs[-1], "tilt series per run")))
     variants = _variant_section(ledger, info, from_s, sections, summary, out, figs)
+    if ledger is not None:  # the ledger's layer order (plaiting.report.layer_order)
+        from plaiting.report.layer_order import html_section
+
+        layer = html_section(ledger, from_s)
+        if layer is not None:
+            sections.append(layer)
     # the varied parameters first, then the seed: which variant a row is, at a glance
     run_rows = [[*(fmt(r["params"].get(k)) for k in keys), r["seed"], r["status"],
                  fmt(r["wall_s"], 4), fmt(r["tilt"]["mean_deg"]),
