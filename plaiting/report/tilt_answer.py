@@ -237,71 +237,34 @@ def shared_over_runs(answers: list[dict]) -> list[dict]:
     return out
 
 
-def _own_parts(runs: list[dict], name: str
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The mass tilt and the companion ``name`` of the runs that record it (two or more), on
-    one clock, each less its mean at that frame over those runs: (tilt, companion), each
-    (runs, F), and the clock's times (F,) s; None where fewer than two runs have it."""
-    from plaiting.analysis.shared_trajectory import common_clock
-
-    have = [a for a in runs if name in a.get("_companion_series", {})]
-    if len(have) < 2:
-        return None
-    t, T = common_clock([(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in have])
-    _, C = common_clock([(a["tilt_series"]["t_s"], a["_companion_series"][name])
-                         for a in have])
-    if not T.size or C.shape != T.shape:
-        return None
-    return T - np.nanmean(T, axis=0), C - np.nanmean(C, axis=0), np.asarray(t, float)
-
-
-def _on_uniform_clock(t: np.ndarray, *series: np.ndarray) -> tuple[float, list[np.ndarray]]:
-    """(step s, each (runs, F) series on the uniform clock of the frames' smallest step from
-    t[0], NaN at frames the clock lacks): lags counted in frames are then lags in time. A
-    clock whose times do not fall on that grid gives step 0 (no lags)."""
-    if len(t) < 2:
-        return 0.0, list(series)
-    dt = float(np.min(np.diff(t)))
-    k = np.rint((t - t[0]) / dt).astype(int) if dt > 0 else np.zeros(len(t), int)
-    if dt <= 0 or np.max(np.abs(t - t[0] - k * dt)) > 1e-6 * max(dt, 1.0):
-        return 0.0, list(series)
-    out = []
-    for X in series:
-        Y = np.full((X.shape[0], int(k[-1]) + 1), np.nan)
-        Y[:, k] = X
-        out.append(Y)
-    return dt, out
+def _own_inputs(runs: list[dict]) -> tuple[list[tuple], dict[str, list]]:
+    """The runs' mass tilts and their companions, per run, as
+    :mod:`plaiting.analysis.own_parts` takes them (a companion on its run's tilt clock)."""
+    tilts = [(a["tilt_series"]["t_s"], a["tilt_series"]["mass"]) for a in runs]
+    names = list(dict.fromkeys(n for a in runs for n in a.get("_companion_series", {})))
+    comps = {n: [(a["tilt_series"]["t_s"], a["_companion_series"][n])
+                 if n in a.get("_companion_series", {}) else None for a in runs]
+             for n in names}
+    return tilts, comps
 
 
 def _own_links(runs: list[dict]) -> dict:
-    """Each companion's r with the mass tilt on the runs' own parts (:func:`_own_parts`),
-    pooled over those runs: what goes with the tilt beyond the trajectory they share."""
-    names = list(dict.fromkeys(n for a in runs for n in a.get("_companion_series", {})))
-    out = {}
-    for n in names:
-        own = _own_parts(runs, n)
-        if own is not None:
-            out[n] = pooled_correlation([companions(t, {n: c})[n] for t, c in zip(
-                own[0], own[1], strict=True)])
-    return out
+    """Each companion's r with the mass tilt on the runs' own parts, pooled over those runs
+    (:func:`plaiting.analysis.own_parts.own_links`): what goes with the tilt beyond the
+    trajectory they share."""
+    from plaiting.analysis.own_parts import own_links
+
+    return own_links(*_own_inputs(runs))
 
 
 def _own_lead_lag(runs: list[dict]) -> dict:
     """Each of :data:`LEAD_LAG` against the mass tilt at lags up to :data:`LEAD_LAG_S` on
-    the runs' own parts (:func:`plaiting.analysis.lead_lag.lead_lag`; positive lag: the
+    the runs' own parts (:func:`plaiting.analysis.own_parts.own_lead_lag`; positive lag: the
     companion leads the tilt)."""
-    from plaiting.analysis.lead_lag import lead_lag
+    from plaiting.analysis.own_parts import own_lead_lag
 
-    out = {}
-    for n in LEAD_LAG:
-        own = _own_parts(runs, n)
-        if own is None:
-            continue
-        frame_s, (tilt, comp) = _on_uniform_clock(own[2], own[0], own[1])
-        if frame_s > 0:
-            out[n] = lead_lag(list(zip(comp, tilt, strict=True)),
-                              int(round(LEAD_LAG_S / frame_s)), frame_s)
-    return out
+    tilts, comps = _own_inputs(runs)
+    return own_lead_lag(tilts, {n: comps[n] for n in LEAD_LAG if n in comps}, LEAD_LAG_S)
 
 
 def pooled_links(answers: list[dict]) -> dict:
