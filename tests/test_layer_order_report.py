@@ -17,12 +17,17 @@ SCN = "[emitter]\nspeed_m_per_min = 30.0\n"
 T = np.arange(0.5, 60.01, 0.5)
 
 
-def _layer_order(in_seq: float, tau: np.ndarray, near: float, ref: float) -> dict:
+def _layer_order(in_seq: float, tau: np.ndarray, near: float, ref: float,
+                 longest_m: float = 2.0) -> dict:
+    # geometric bins from 1 cm, every one filled, the last ending at the longest length
+    edges = [e for e in (0.01 * 1.5 ** i for i in range(20)) if e < longest_m] + [longest_m]
+    counts = [5] * (len(edges) - 1)
     return {"bed_kendall_tau": float(np.mean(tau)), "inlet_kendall_tau": 0.88,
             "plaiting_layer_length_m": 1.35,
             "bed_order": {"series_t": T.tolist(), "bed_tau_series": tau.tolist()},
             "lift_depth_m": {"mean": 0.01, "p95": 0.027, "max": 0.06},
             "out_of_sequence_m": {"n": 2500, "fraction_in_sequence": in_seq,
+                                  "edges_m": edges, "counts": counts,
                                   "quantiles_m": {"p99": 0.12}, "peaks_m": [0.02, 0.3],
                                   "quanta": {"plaiting_layer": {
                                       "quantum_m": 1.35, "share_near": near,
@@ -52,7 +57,8 @@ def _ledger(d: Path, runs: dict[tuple[float, int], dict]) -> Path:
     return d
 
 
-def _runs(effect: float, near: float, ref: float, seeds=range(1, 7)) -> dict:
+def _runs(effect: float, near: float, ref: float, seeds=range(1, 7),
+          longest_m: float = 2.0) -> dict:
     rng = np.random.default_rng(3)
     out = {}
     for seed in seeds:
@@ -61,7 +67,8 @@ def _runs(effect: float, near: float, ref: float, seeds=range(1, 7)) -> dict:
             tau = np.full(len(T), 0.6)
             tau[T >= 30] = 0.7  # the window's order differs from the whole run's
             out[(dwell, seed)] = _layer_order(0.93 + seed_term + shift
-                                              + 0.002 * rng.normal(), tau, near, ref)
+                                              + 0.002 * rng.normal(), tau, near, ref,
+                                              longest_m)
     return out
 
 
@@ -93,17 +100,38 @@ def test_a_settings_effect_on_the_share_in_sequence_is_found_among_runs(tmp_path
     assert e0["ci_low"] < 0 < e0["ci_high"]
 
 
-def test_the_quantum_verdict_follows_the_excess_near_the_plaiting_layer(tmp_path):
-    none = layer_order_report(_ledger(tmp_path / "a", _runs(0.0, 0.01, 0.04)))
-    assert none["quantum"]["verdict"] == "no quantum"
-    rng = np.random.default_rng(5)
-    runs = _runs(0.0, 0.0, 0.0)
-    for lo in runs.values():  # every run puts a third of its lengths near k U t_p / 2
+def _with_shares(runs: dict, near, ref: float = 0.05, seed: int = 5) -> dict:
+    rng = np.random.default_rng(seed)
+    for lo in runs.values():
         lo["out_of_sequence_m"]["quanta"]["plaiting_layer"].update(
-            share_near=0.33 + 0.02 * rng.normal(), share_log_uniform=0.05)
-    some = layer_order_report(_ledger(tmp_path / "b", runs))
-    assert some["quantum"]["verdict"] == "excess near the plaiting layer"
-    assert some["quantum"]["excess"]["mean"] == pytest.approx(0.28, abs=0.02)
+            share_near=near + 0.02 * rng.normal(), share_log_uniform=ref)
+    return runs
+
+
+@pytest.mark.parametrize("near, verdict", [(0.33, "excess"), (0.05, "unresolved"),
+                                           (0.0, "fewer")])
+def test_the_quantum_verdict_is_three_way_on_the_runs_that_reach_the_layer(
+        tmp_path, near, verdict):
+    res = layer_order_report(_ledger(tmp_path / "l", _with_shares(_runs(0.0, 0, 0), near)))
+    q = res["quantum"]
+    assert q["verdict"] == verdict and q["runs_testable"] == 12
+    assert q["excess"]["mean"] == pytest.approx(near - 0.05, abs=0.02)
+
+
+def test_runs_whose_lengths_fall_short_of_the_layer_are_not_tested(tmp_path, capsys):
+    # as on the steady bed: no out-of-sequence length reaches 0.75 of a 1.35 m layer, and
+    # the shares near it are 0 = 0; they must not count as evidence either way
+    short = _runs(0.0, 0.0, 0.0, longest_m=0.9)
+    res = layer_order_report(_ledger(tmp_path / "s", short))
+    assert res["quantum"]["verdict"] == "not testable" and res["quantum"]["runs_testable"] == 0
+    assert res["quantum"]["longest_m"] == pytest.approx(0.9)
+    assert main([str(tmp_path / "s")]) == 0
+    assert "Quantum at the plaiting layer: not testable" in capsys.readouterr().out
+    mixed = _with_shares(_runs(0.0, 0.0, 0.0, seeds=(1, 2, 3)), 0.33)
+    for (dwell, seed), lo in _runs(0.0, 0.0, 0.0, seeds=(4, 5, 6), longest_m=0.9).items():
+        mixed[(dwell, seed)] = lo
+    m = layer_order_report(_ledger(tmp_path / "m", mixed))["quantum"]
+    assert m["runs_testable"] == 6 and m["verdict"] == "excess"
 
 
 def test_an_entry_without_a_layer_order_gives_none_not_an_error():
@@ -144,5 +172,5 @@ def test_the_sweep_page_of_a_ledger_carries_its_layer_order(tmp_path):
     (tmp_path / "rep").mkdir()
     write_sweep_report(d, tmp_path / "rep", 5.0, ledger=d, from_s=30.0)
     page = (tmp_path / "rep" / "index.html").read_text()
-    assert "Layer order and dislocations" in page and "no quantum" in page
+    assert "Layer order and dislocations" in page and "Quantum at the plaiting layer" in page
     assert "pulled in sequence (%)" in page

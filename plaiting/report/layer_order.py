@@ -15,10 +15,19 @@ alone:
 - by setting: the share in sequence and the window's bed order, each setting against the
   baseline among runs (setting + seed, :func:`plaiting.analysis.shared_trajectory.among_runs`,
   95 % t intervals on the residual dof);
-- the quantum test: the share near the plaiting layer less the log-uniform share, its mean
-  over runs with a 95 % t interval. Layers that come out in whole plaiting layers would put
-  more lengths there than a spread without a scale does ("excess"); an interval at or below
-  zero is "no quantum".
+- the quantum test, over the runs whose out-of-sequence lengths reach the band about the
+  plaiting layer (0.75 of it; a run whose longest length falls short has nothing to say):
+  the share near the layer less the log-uniform share, its mean over those runs with a
+  95 % t interval. Layers that come out in whole plaiting layers would put more lengths
+  there than a spread without a scale does: "excess" where the interval lies above zero,
+  "fewer" below, "unresolved" across it, and "not testable" where no run reaches the band
+  (the longest out-of-sequence length of each run is given). The log-uniform reference
+  leans toward "fewer" for lengths that fall off steeply, so "fewer" is no proof of
+  absence; a fork's layer is its own setting's, while the tow it pulls may have been laid
+  before the fork under another.
+
+The share in sequence, the lift depth and the out-of-sequence lengths are each run's whole
+figures (its pulled tow); only the bed order's window follows ``--from``.
 
     python -m plaiting.report.layer_order LEDGER [--from T] [--baseline N] [--json]
 
@@ -70,6 +79,8 @@ def run_figures(entry: dict, from_s: float | None = None) -> dict:
     oos = lo.get("out_of_sequence_m") or {}
     lift = lo.get("lift_depth_m") or {}
     quantum = _get(oos, "quanta", "plaiting_layer") or {}
+    edges, counts = oos.get("edges_m") or [], oos.get("counts") or []
+    filled = [edges[i + 1] for i, c in enumerate(counts) if c and i + 1 < len(edges)]
     return {"bed_tau_run": lo.get("bed_kendall_tau"), "bed_tau_window": win,
             "inlet_tau": lo.get("inlet_kendall_tau"),
             "in_sequence": oos.get("fraction_in_sequence"), "n_measured": oos.get("n"),
@@ -78,7 +89,8 @@ def run_figures(entry: dict, from_s: float | None = None) -> dict:
             "oos_peaks_m": oos.get("peaks_m") or [],
             "layer_m": quantum.get("quantum_m") or lo.get("plaiting_layer_length_m"),
             "near_layer": quantum.get("share_near"),
-            "near_layer_log_uniform": quantum.get("share_log_uniform")}
+            "near_layer_log_uniform": quantum.get("share_log_uniform"),
+            "longest_m": max(filled) if filled else None}  # the last filled bin's upper edge
 
 
 def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: int = 0,
@@ -112,11 +124,7 @@ def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: i
                      **run_figures(e, from_s)})
     over = {f: {**mean_ci([x[f] for x in rows]), **_range([x[f] for x in rows])}
             for f in FIGURES}
-    excess = mean_ci([x["near_layer"] - x["near_layer_log_uniform"] for x in rows
-                      if x["near_layer"] is not None and x["near_layer_log_uniform"] is not None])
-    verdict = None
-    if excess["ci_low"] is not None:
-        verdict = "excess near the plaiting layer" if excess["ci_low"] > 0 else "no quantum"
+    excess, verdict, testable = quantum_test(rows)
     labels = {x["setting"]: x["label"] for x in rows}
     by_setting = {}
     for f in BY_SETTING:
@@ -129,8 +137,27 @@ def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: i
                          for i in sorted(labels)]}
     return {"ledger": str(ledger), "from_s": from_s, "runs": rows, "n_runs": len(rows),
             "n_planned": len(runs), "n_measured": int(sum(x["n_measured"] or 0 for x in rows)),
-            "over_runs": over, "quantum": {"excess": excess, "verdict": verdict},
+            "over_runs": over,
+            "quantum": {"excess": excess, "verdict": verdict, "runs_testable": testable,
+                        "longest_m": _range([x["longest_m"] for x in rows])["max"]},
             "by_setting": by_setting}
+
+
+def quantum_test(rows: list[dict]) -> tuple[dict, str, int]:
+    """(excess over runs, verdict, runs tested): the share of out-of-sequence lengths near
+    the plaiting layer less the log-uniform share, over the runs whose longest length reaches
+    the band's lower edge (0.75 of the layer; see the module docstring)."""
+    use = [x for x in rows if x["near_layer"] is not None
+           and x["near_layer_log_uniform"] is not None and x["layer_m"]
+           and x["longest_m"] is not None and x["longest_m"] >= 0.75 * x["layer_m"]]
+    excess = mean_ci([x["near_layer"] - x["near_layer_log_uniform"] for x in use])
+    if not use:
+        return excess, "not testable", 0
+    if excess["ci_low"] is None:
+        return excess, "unresolved", len(use)
+    verdict = ("excess" if excess["ci_low"] > 0 else "fewer" if excess["ci_high"] < 0
+               else "unresolved")
+    return excess, verdict, len(use)
 
 
 def _range(values) -> dict:
@@ -168,16 +195,23 @@ def headline(res: dict) -> str:
     """The report's first line: runs, window, segments measured."""
     win = "" if res["from_s"] is None else f", window t >= {res['from_s']:g} s"
     return (f"Layer order over {res['n_runs']} of {res['n_planned']} planned runs "
-            f"({res['ledger']}{win}); {res['n_measured']} segments pulled off a measured bed.")
+            f"({res['ledger']}{win} for the bed order's window; the rest over each whole "
+            f"run); {res['n_measured']} segments pulled off a measured bed.")
 
 
 def quantum_line(res: dict) -> str:
     """The quantum test in one line."""
     q = res["quantum"]
+    longest = q.get("longest_m")
+    far = "n/a" if longest is None else f"{100 * longest:.0f} cm"
+    if not q["runs_testable"]:
+        return (f"Quantum at the plaiting layer: not testable (no run's out-of-sequence "
+                f"lengths reach 0.75 of its layer; the longest in any run {far}).")
     pts = {k: (None if v is None else 100 * v) if k in ("mean", "ci_low", "ci_high") else v
            for k, v in q["excess"].items()}
-    return ("Near the plaiting layer less log-uniform, mean over runs (points): "
-            + _ci(pts, "{:+.1f}") + f": {q['verdict'] or 'n/a'}.")
+    return (f"Quantum at the plaiting layer, over the {q['runs_testable']} runs whose lengths "
+            "reach it: near the layer less log-uniform (points) " + _ci(pts, "{:+.1f}")
+            + f": {q['verdict']} (the longest length in any run {far}).")
 
 
 def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
@@ -217,10 +251,12 @@ def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
             _f(x["n_measured"], "{:d}"), _f(x["bed_tau_window"], "{:.2f}"),
             _f(None if x["lift_p95_m"] is None else 100 * x["lift_p95_m"], "{:.1f}"),
             _f(None if x["oos_p99_m"] is None else 100 * x["oos_p99_m"], "{:.0f}"),
+            _f(None if x["longest_m"] is None else 100 * x["longest_m"], "{:.0f}"),
+            _f(None if x["layer_m"] is None else 100 * x["layer_m"], "{:.0f}"),
             ", ".join(f"{100 * p:.0f}" for p in x["oos_peaks_m"][:4])])
     out.append(("Per run:", ["setting", "seed", "in sequence (%)", "segments",
                              "bed tau (window)", "lift p95 (cm)", "oos p99 (cm)",
-                             "peaks (cm)"], per))
+                             "longest (cm)", "layer U t_p / 2 (cm)", "peaks (cm)"], per))
     return out
 
 
@@ -237,7 +273,8 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def html_section(ledger: Path, from_s: float | None) -> tuple[str, str] | None:
+def html_section(ledger: Path, from_s: float | None, include_stale: bool = False
+                 ) -> tuple[str, str] | None:
     """(title, HTML) of the report for a sweep page; None where the ledger has no complete
     run with a layer order."""
     import html
@@ -245,7 +282,7 @@ def html_section(ledger: Path, from_s: float | None) -> tuple[str, str] | None:
     from plaiting.report.html import table_html
 
     try:
-        res = layer_order_report(ledger, from_s=from_s)
+        res = layer_order_report(ledger, from_s=from_s, include_stale=include_stale)
     except LayerOrderError:
         return None
     if res["over_runs"]["in_sequence"]["mean"] is None:

@@ -382,7 +382,7 @@ def write_sweep_report(d: Path, out: Path, threshold: float, *, ledger: Path | N
     if ledger is not None:  # the ledger's layer order (plaiting.report.layer_order)
         from plaiting.report.layer_order import html_section
 
-        layer = html_section(ledger, from_s)
+        layer = html_section(ledger, from_s, include_stale)
         if layer is not None:
             sections.append(layer)
     # the varied parameters first, then the seed: which variant a row is, at a glance
