@@ -6,7 +6,9 @@ formatter and the options every command shares.
 - :class:`HelpFormatter`: help texts that show every default and read as plain text (the
   docstrings' reStructuredText roles and double backquotes taken out, :func:`plain`);
 - :class:`VersionAction` (``--version``) and :func:`add_common` (``--debug``, ``-v``,
-  ``-q``, ``--log``, before or after the command).
+  ``-q``, ``--log``, before or after the command);
+- :func:`print_report`: the end of a report command (its result as JSON or as text, a bad
+  input as one line and exit 2).
 """
 
 from __future__ import annotations
@@ -99,3 +101,20 @@ def add_common(p: argparse.ArgumentParser, top: bool) -> None:
 
 
 __all__ = ["Parser", "HelpFormatter", "VersionAction", "add_common", "plain"]
+
+
+def print_report(compute, render, as_json: bool, errors: tuple = (ValueError,)) -> int:
+    """Run ``compute()`` and print its result: strict JSON with ``as_json``, else
+    ``render(result)``; returns the exit status. One of ``errors`` raised by ``compute`` is a
+    bad input: ``error: <it>`` on stderr, one line, exit 2, nothing printed on stdout."""
+    import json
+
+    from plaiting.jsonsafe import json_safe
+
+    try:
+        res = compute()
+    except errors as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(json_safe(res), indent=1) if as_json else render(res))
+    return 0

@@ -36,7 +36,6 @@ Errors (a folder that is not a ledger, a baseline it lacks) are one line, exit 2
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -44,8 +43,7 @@ import numpy as np
 
 from plaiting.analysis.shared_trajectory import among_runs
 from plaiting.analysis.tilt_stats import mean_ci
-from plaiting.cli_help import Parser
-from plaiting.jsonsafe import json_safe
+from plaiting.cli_help import Parser, print_report
 
 #: the per-run figures summarised over runs, in the order printed
 FIGURES = ("bed_tau_run", "bed_tau_window", "inlet_tau", "in_sequence", "lift_mean_m",
@@ -305,14 +303,9 @@ def main(argv=None) -> int:
                     help="count entries made by code with another trajectory fingerprint")
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
-    try:
-        res = layer_order_report(Path(a.ledger), from_s=a.from_s, baseline=a.baseline,
-                                 include_stale=a.include_stale)
-    except LayerOrderError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps(json_safe(res), indent=1) if a.json else markdown(res))
-    return 0
+    return print_report(lambda: layer_order_report(
+        Path(a.ledger), from_s=a.from_s, baseline=a.baseline, include_stale=a.include_stale),
+        markdown, a.json, (LayerOrderError,))
 
 
 if __name__ == "__main__":

@@ -32,8 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plaiting.cli_help import Parser
-from plaiting.jsonsafe import json_safe
+from plaiting.cli_help import Parser, print_report
 from plaiting.sim.pi_law import PILaw
 from plaiting.sim.tilt_feedback import TiltController
 
@@ -135,7 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
     gains = {k: v for k, v in (("kp_per_deg", a.kp), ("ki_per_deg_s", a.ki)) if v is not None}
-    try:
+
+    def replay() -> list[dict]:
         if any(x < 0 for x in a.average):
             raise ReplayError("--average: windows are >= 0 s; give e.g. --average 0 10")
         rows = [r for e in _entries(a.entries)
@@ -143,11 +143,9 @@ def main(argv=None) -> int:
         if not rows:
             raise ReplayError("entries: none holds a controller table; give tilt-feedback "
                               "runs' entries")
-    except (ReplayError, json.JSONDecodeError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps(json_safe(rows), indent=1) if a.json else markdown(rows))
-    return 0
+        return rows
+
+    return print_report(replay, markdown, a.json, (ReplayError, json.JSONDecodeError))
 
 
 if __name__ == "__main__":

@@ -60,7 +60,6 @@ would take at the median wall time of the entries so far (on the machines that m
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import tomllib
@@ -77,8 +76,7 @@ from plaiting.analysis.tilt_stats import (
     rows_regression,
     t975,
 )
-from plaiting.cli_help import Parser
-from plaiting.jsonsafe import json_safe
+from plaiting.cli_help import Parser, print_report
 from plaiting.report.tilt_answer import bend_wall_series
 
 THRESHOLD_DEG = 5.0
@@ -394,15 +392,9 @@ def main(argv=None) -> int:
     add_effect_args(ap)
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
-    try:
-        res = effects_of_args(a)
-    except VariantError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     from plaiting.report.variant_tables import markdown
 
-    print(json.dumps(json_safe(res), indent=1) if a.json else markdown(res))
-    return 0
+    return print_report(lambda: effects_of_args(a), markdown, a.json, (VariantError,))
 
 
 if __name__ == "__main__":
