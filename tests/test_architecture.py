@@ -157,9 +157,7 @@ def test_pymunk_only_in_the_world(pkg):
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             if any(n.split(".")[0] == "pymunk" for n in names):
                 users.append(str(p.relative_to(ROOT)))
-    # the world is two modules: its objects (world.py) and its array reads (world_readout.py)
-    assert sorted(set(users)) == (["dem/world.py", "dem/world_readout.py"] if pkg == "dem"
-                                  else [])
+    assert sorted(set(users)) == (["dem/world.py"] if pkg == "dem" else [])
 
 
 def test_engine_does_not_name_the_jbox():
