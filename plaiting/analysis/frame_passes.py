@@ -80,6 +80,11 @@ class RunInputs:
     late_from: float  # s: density and stress average the frames from here
     fill_end: float | None  # s: when the box was filled (None: never)
 
+    def fill_end_of_pulls(self) -> float | None:
+        """The fill's end where the run pulled tow off (its record of pulls exists), else
+        None: where the fields and the budget start."""
+        return self.fill_end if len(self.pulled) else None
+
 
 @dataclass
 class FrameView:
@@ -154,7 +159,7 @@ class BudgetPass(FramePass):
 
     def result(self, run: RunInputs, out: dict) -> dict:
         ser = {**self.tracker.series(), "surface": "line"}
-        t_fill = run.fill_end if len(run.pulled) else None
+        t_fill = run.fill_end_of_pulls()
         return {"series": ser, "summary": run_summary(ser, t_fill)}
 
 
@@ -412,7 +417,7 @@ class FieldsPass(FramePass):
         self.geom = run.geom
         self.acc = FieldAccumulator(run.geom, run.tow.segment_length_m,
                                     run.tow.segment_mass_kg)
-        t_fill = run.fill_end if len(run.pulled) else None
+        t_fill = run.fill_end_of_pulls()
         self.from_s = t_fill if t_fill is not None else float(run.late_from)
 
     def velocity(self, k: int, t: float) -> bool:

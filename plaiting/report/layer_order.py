@@ -164,8 +164,9 @@ def _range(values) -> dict:
     return {"min": float(v.min()) if v.size else None, "max": float(v.max()) if v.size else None}
 
 
-def _f(x, fmt: str) -> str:
-    return "n/a" if x is None else fmt.format(x)
+def _f(x, fmt: str, scale: float = 1) -> str:
+    """``x * scale`` formatted, "n/a" for None."""
+    return "n/a" if x is None else fmt.format(scale * x)
 
 
 def _ci(d: dict | None, fmt: str) -> str:
@@ -236,7 +237,7 @@ def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
                 kk: (None if eff.get(kk) is None else k * eff[kk])
                 for kk in ("mean", "ci_low", "ci_high")}
             rows.append([s["label"], str(s["n"]),
-                         _f(None if s["mean"] is None else k * s["mean"], fmt),
+                         _f(s["mean"], fmt, k),
                          "" if scaled is None else _ci(scaled, "{:+" + fmt[2:])])
         out.append((f"By setting, {name} (against the baseline among runs, setting + seed, "
                     f"{b['dof']} dof):", ["setting", "runs", "mean", "against the baseline"],
@@ -245,12 +246,12 @@ def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
     for x in res["runs"]:
         per.append([
             x["label"], str(x["seed"]),
-            _f(None if x["in_sequence"] is None else 100 * x["in_sequence"], "{:.1f}"),
+            _f(x["in_sequence"], "{:.1f}", 100),
             _f(x["n_measured"], "{:d}"), _f(x["bed_tau_window"], "{:.2f}"),
-            _f(None if x["lift_p95_m"] is None else 100 * x["lift_p95_m"], "{:.1f}"),
-            _f(None if x["oos_p99_m"] is None else 100 * x["oos_p99_m"], "{:.0f}"),
-            _f(None if x["longest_m"] is None else 100 * x["longest_m"], "{:.0f}"),
-            _f(None if x["layer_m"] is None else 100 * x["layer_m"], "{:.0f}"),
+            _f(x["lift_p95_m"], "{:.1f}", 100),
+            _f(x["oos_p99_m"], "{:.0f}", 100),
+            _f(x["longest_m"], "{:.0f}", 100),
+            _f(x["layer_m"], "{:.0f}", 100),
             ", ".join(f"{100 * p:.0f}" for p in x["oos_peaks_m"][:4])])
     out.append(("Per run:", ["setting", "seed", "in sequence (%)", "segments",
                              "bed tau (window)", "lift p95 (cm)", "oos p99 (cm)",
