@@ -145,6 +145,7 @@ def test_cli_markdown_json_and_one_line_errors(tmp_path, capsys):
     assert main([str(d), "--from", "30"]) == 0
     out = capsys.readouterr().out
     assert "pulled in sequence (%)" in out and "window t >= 30 s" in out
+    assert "Out-of-sequence lengths over 4 runs" in out and "not testable" in out
     assert main([str(d), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n_runs"] == 4
     for argv, what in (([str(tmp_path / "none")], "ledger:"),
@@ -163,6 +164,14 @@ def test_on_the_shipped_ledger_each_run_is_its_entrys_analysis():
         lo = entries[x["run"]]["metrics"]["layer_order"]
         assert x["in_sequence"] == lo["out_of_sequence_m"]["fraction_in_sequence"]
         assert x["bed_tau_run"] == lo["bed_kendall_tau"]
+    # the spectrum is the entries' histograms over their measured segments
+    sp = res["spectrum"]
+    assert sp["n_runs"] == res["n_runs"]
+    widths = np.diff(np.log(sp["edges_m"]))
+    share = sum(m * w for m, w in zip(sp["mean"], widths, strict=True))
+    oos = [entries[x["run"]]["metrics"]["layer_order"]["out_of_sequence_m"]
+           for x in res["runs"]]
+    assert share == pytest.approx(np.mean([sum(o["counts"]) / o["n"] for o in oos]), rel=1e-9)
 
 
 def test_the_sweep_page_of_a_ledger_carries_its_layer_order(tmp_path):
@@ -173,4 +182,4 @@ def test_the_sweep_page_of_a_ledger_carries_its_layer_order(tmp_path):
     write_sweep_report(d, tmp_path / "rep", 5.0, ledger=d, from_s=30.0)
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "Layer order and dislocations" in page and "Quantum at the plaiting layer" in page
-    assert "pulled in sequence (%)" in page
+    assert "pulled in sequence (%)" in page and "per unit ln(length)" in page

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from plaiting.analysis.length_spectrum import spectrum
 from plaiting.analysis.shared_trajectory import among_runs
 from plaiting.analysis.tilt_stats import mean_ci
 from plaiting.cli_help import Parser, print_report
@@ -64,7 +65,8 @@ def _get(d: dict | None, *keys):
 
 def run_figures(entry: dict, from_s: float | None = None) -> dict:
     """One ledger entry's layer-order figures (None where its analysis lacks one); lengths
-    in m, shares as fractions."""
+    in m, shares as fractions; ``hist``: its out-of-sequence histogram (edges (k + 1,),
+    counts (k,), segments measured) for the spectrum."""
     lo = _get(entry, "metrics", "layer_order") or {}
     bo = lo.get("bed_order") or {}
     t = np.asarray(bo.get("series_t") or [], float)
@@ -88,7 +90,9 @@ def run_figures(entry: dict, from_s: float | None = None) -> dict:
             "layer_m": quantum.get("quantum_m") or lo.get("plaiting_layer_length_m"),
             "near_layer": quantum.get("share_near"),
             "near_layer_log_uniform": quantum.get("share_log_uniform"),
-            "longest_m": max(filled) if filled else None}  # the last filled bin's upper edge
+            "longest_m": max(filled) if filled else None,  # the last filled bin's upper edge
+            "hist": (np.asarray(edges, float), np.asarray(counts, float),
+                     int(oos.get("n") or 0))}
 
 
 def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: int = 0,
@@ -120,6 +124,7 @@ def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: i
         rows.append({"run": r["name"], "seed": r["seed"], "setting": i,
                      "label": setting_label(r["params"], base, info.get("settings")),
                      **run_figures(e, from_s)})
+    spec = spectrum([x.pop("hist") for x in rows])  # arrays: summarised here, not kept
     over = {f: {**mean_ci([x[f] for x in rows]), **_range([x[f] for x in rows])}
             for f in FIGURES}
     excess, verdict, testable = quantum_test(rows)
@@ -138,7 +143,7 @@ def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: i
             "over_runs": over,
             "quantum": {"excess": excess, "verdict": verdict, "runs_testable": testable,
                         "longest_m": _range([x["longest_m"] for x in rows])["max"]},
-            "by_setting": by_setting}
+            "by_setting": by_setting, "spectrum": spec}
 
 
 def quantum_test(rows: list[dict]) -> tuple[dict, str, int]:
@@ -213,9 +218,37 @@ def quantum_line(res: dict) -> str:
             + f": {q['verdict']} (the longest length in any run {far}).")
 
 
+def spectrum_line(res: dict) -> str:
+    """The spectrum's modes and the held-out test of its second mode, in one line."""
+    sp = res["spectrum"]
+    m = sp["second_mode"]
+    modes = ", ".join(f"{100 * x:.1f}" for x in sp["modes_m"]) or "none"
+    head = (f"Out-of-sequence lengths over {sp['n_runs']} runs: modes of the mean spectrum "
+            f"at {modes} cm.")
+    if m["verdict"] == "not testable":
+        return f"{head} Second mode: not testable ({m.get('why', '')})."
+    d = {k: (None if m["difference"].get(k) is None else 100 * m["difference"][k])
+         for k in ("mean", "ci_low", "ci_high")}
+    return (f"{head} Second mode, located on {m['n_locate']} runs (trough "
+            f"{100 * m['trough_m']:.1f} cm, mode {100 * m['mode_m']:.1f} cm) and tested on the "
+            f"other {m['n_test']}: density at the mode less at the trough "
+            + _ci(d, "{:+.2f}") + f" % per unit ln(length) ({100 * m['test_trough']:.2f} → "
+            f"{100 * m['test_mode']:.2f}): {m['verdict']}.")
+
+
+def spectrum_table(res: dict) -> tuple[str, list[str], list[list[str]]]:
+    """(caption, headers, rows): the mean spectrum per grid cell with its interval."""
+    sp = res["spectrum"]
+    rows = [[f"{100 * c:.1f}", _ci({k: None if v.get(k) is None else 100 * v[k]
+                                    for k in ("mean", "ci_low", "ci_high")}, "{:.2f}")]
+            for c, v in zip(sp["centres_m"], sp["cells"], strict=True) if v["mean"]]
+    return ("Out-of-sequence lengths: share of the measured segments per unit ln(length), "
+            "mean over runs (95 %):", ["length (cm)", "% per unit ln(length)"], rows)
+
+
 def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
-    """(caption, headers, rows) of each table: over runs, by setting (one per figure of
-    :data:`BY_SETTING`), per run."""
+    """(caption, headers, rows) of each table: over runs, the length spectrum, by setting
+    (one per figure of :data:`BY_SETTING`), per run."""
     over = []
     for f in FIGURES:
         name, k, fmt = SHOWN[f]
@@ -227,6 +260,8 @@ def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
         over.append([name, f"{fmt.format(k * o['mean'])}{sd}",
                      f"{fmt.format(k * o['min'])} to {fmt.format(k * o['max'])}"])
     out = [("", ["figure", "mean ± sd over runs", "range"], over)]
+    if res["spectrum"]["cells"]:
+        out.append(spectrum_table(res))
     for f in BY_SETTING:
         name, k, fmt = SHOWN[f]
         b = res["by_setting"][f]
@@ -268,7 +303,7 @@ def markdown(res: dict) -> str:
         lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         if i == 0:
-            lines += ["", quantum_line(res)]
+            lines += ["", quantum_line(res), "", spectrum_line(res)]
     return "\n".join(lines)
 
 
@@ -286,7 +321,8 @@ def html_section(ledger: Path, from_s: float | None, include_stale: bool = False
         return None
     if res["over_runs"]["in_sequence"]["mean"] is None:
         return None
-    body = f"<p>{html.escape(headline(res))} {html.escape(quantum_line(res))}</p>"
+    body = (f"<p>{html.escape(headline(res))} {html.escape(quantum_line(res))} "
+            f"{html.escape(spectrum_line(res))}</p>")
     for caption, head, rows in tables(res):
         body += (f"<p>{html.escape(caption)}</p>" if caption else "") + table_html(head, rows)
     return "Layer order and dislocations", body
