@@ -240,7 +240,8 @@ def test_a_nip_that_leads_the_tilt_is_seen_on_the_runs_own_parts():
     """Forks whose own tilt follows their own nip speed 1 s later (and share a course that
     the nip does not): the report's lead-lag puts the link at +1 s, the nip leading, and
     prints the table."""
-    from plaiting.report.tilt_answer import ESTIMATORS, lead_lag_lines, shared_over_runs
+    from plaiting.report.tilt_answer import ESTIMATORS, shared_over_runs
+    from plaiting.report.tilt_answer_text import lead_lag_lines
 
     rng = np.random.default_rng(6)
     t = np.arange(260.0, 290.01, 0.5)

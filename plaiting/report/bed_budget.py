@@ -32,7 +32,7 @@ from plaiting.analysis.tilt_stats import block_mean_se, mean_ci, rows_regression
 from plaiting.cli_help import Parser
 from plaiting.jsonsafe import json_safe
 from plaiting.report.run_windows import add_window_args, run_windows
-from plaiting.report.tilt_answer import _f
+from plaiting.report.tilt_answer_text import num as _f
 from plaiting.scenario_stored import stored_tables
 
 SUMMARY = ("rise_inner_share", "lift_inner_share", "transfer_m_per_s", "crossing_fraction",

@@ -289,108 +289,14 @@ def ledger_answers(ledger: str, t_from: float | None, t_to: float | None,
     return [entry_answer(e, t_from, t_to) for _, e in complete_entries(runs, Path(ledger))]
 
 
-def _f(x, fmt="{:+.2f}") -> str:
-    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
-        fmt.format(x)
-
-
-def lead_lag_lines(ll: dict) -> list[str]:
-    """A table of each lead-lag companion's pooled r at whole seconds of lag (* where its
-    interval excludes zero), and a line on which way each side goes."""
-    if not ll:
-        return []
-    first = next(iter(ll.values()))
-    keep = [i for i, v in enumerate(first["lag_s"]) if abs(v - round(v)) < 1e-9]
-    lines = ["", "Which leads, on the runs' own parts: r of the companion at t with the mass "
-             "tilt at t + lag (positive lag: the companion leads; * its interval excludes "
-             "zero; a frame's nip speed is its mean over the interval ending at the frame):",
-             "", "| companion | " + " | ".join(f"{first['lag_s'][i]:+g} s" for i in keep)
-             + " |", "|---|" + "---|" * len(keep)]
-    for n, c in ll.items():
-        lines.append(f"| {n} | " + " | ".join(
-            _f(c["r"][i]) + ("*" if c["goes_with"][i] else "") for i in keep) + " |")
-    def at(v) -> str:
-        return "none beyond its interval" if v is None else f"at {abs(v):g} s"
-
-    for n, c in ll.items():
-        lines.append(f"- {n}: strongest link while it leads {at(c['x_leads'])}; while the "
-                     f"tilt leads {at(c['y_leads'])} ({c['runs']} runs).")
-    return lines
-
-
-def markdown(answers: list[dict]) -> str:
-    lines = []
-    for a in answers:
-        lines += [f"### {a['run']}: {a['from_s']:g}-{a['to_s']:g} s", "",
-                  "| estimator | mean | SE | 95 % interval | sd per frame | beyond 5° | "
-                  "drift (°/s) | frames | SE at 2.5 / 5 / 10 / 20 s blocks |",
-                  "|---|---|---|---|---|---|---|---|---|"]
-        for name, e in a["estimators"].items():
-            ladder = " / ".join(_f(v, "{:.2f}") for v in (e.get("se_by_block_s") or {}
-                                                           ).values())
-            lines.append(
-                f"| {name} | {_f(e['mean_deg'])}° | {_f(e['se_deg'], '{:.2f}')}° | "
-                f"{_f(e['ci_low_deg'])} to {_f(e['ci_high_deg'])}° | "
-                f"{_f(e['sd_deg'], '{:.1f}')}° | {_f(e['frac_beyond'], '{:.0%}')} | "
-                f"{_f(e.get('drift_deg_per_s'), '{:+.3f}')} ± "
-                f"{_f(e.get('drift_se_deg_per_s'), '{:.3f}')} | {e['n_frames']} | {ladder} |")
-        lines += ["", "| goes with (mass tilt) | r | 95 % interval | N eff | |",
-                  "|---|---|---|---|---|"]
-        for name, c in a["companions"].items():
-            said = {True: "yes", False: "no"}.get(c["goes_with"], "")
-            lines.append(f"| {name} | {_f(c['r'])} | {_f(c['ci_low'])} to {_f(c['ci_high'])} "
-                         f"| {_f(c['n_eff'], '{:.0f}')} | {said} |")
-        p = a.get("arm_phase")
-        if p:
-            lines.append(f"| arm phase (T {p['period_s']:g} s) | R {_f(p['R'], '{:.2f}')} | "
-                         f"swing {_f(p['amplitude_deg'], '{:.1f}')}° at phase "
-                         f"{_f(p['peak_phase'], '{:.2f}')} | {_f(p['n_eff'], '{:.0f}')} | "
-                         f"p {_f(p['p_value'], '{:.2g}')} |")
-        lines.append("")
-    if len(answers) > 1:
-        lines += ["### over runs", "", "| estimator | mean of means | 95 % interval | runs |",
-                  "|---|---|---|---|"]
-        for name, c in pooled(answers).items():
-            lines.append(f"| {name} | {_f(c.get('mean'))}° | {_f(c.get('ci_low'))} to "
-                         f"{_f(c.get('ci_high'))}° | {c.get('n')} |")
-        for g in shared_over_runs(answers):
-            lines += ["", f"Over the {len(g['runs'])} runs of the window {g['from_s']:g}–"
-                      f"{g['to_s']:g} s on one clock (forks of one state share a trajectory: "
-                      "the mean of means above then counts only the runs' own noise):", "",
-                      "| estimator | mean, with the shared trajectory | SE | SE at 2.5 / 5 / "
-                      "10 / 20 s blocks | as if the runs shared nothing | shared trajectory: F "
-                      "(p) | its share of a 5 s block mean |", "|---|---|---|---|---|---|---|"]
-            for name, c in g["estimators"].items():
-                e, d = c["ensemble"], c["decompose"]
-                ind = e["as_if_independent"] or {}
-                lad = " / ".join(_f(v, "{:.2f}") for v in e["se_by_block_s"].values())
-                lines.append(
-                    f"| {name} | {_f(e['mean'])}° ({_f(e['ci_low'])} to {_f(e['ci_high'])}) | "
-                    f"{_f(e['se'], '{:.2f}')}° | {lad} | {_f(ind.get('ci_low'))} to "
-                    f"{_f(ind.get('ci_high'))}° | {_f(d['f_time'], '{:.1f}')} "
-                    f"({_f(d['p_time'], '{:.2g}')}) | {_f(d['shared_fraction'], '{:.0%}')} |")
-            if g["companions_own"]:
-                lines += ["", "| goes with (mass tilt), on the runs' own parts | r | 95 % "
-                          "interval | runs | N eff | runs disagree (p) |",
-                          "|---|---|---|---|---|---|"]
-                for name, c in g["companions_own"].items():
-                    lines.append(f"| {name} | {_f(c['r'])} | {_f(c['ci_low'])} to "
-                                 f"{_f(c['ci_high'])} | {c['runs']} | "
-                                 f"{_f(c['n_eff'], '{:.0f}')} | "
-                                 f"{_f(c['p_heterogeneity'], '{:.2g}')} |")
-            lines += lead_lag_lines(g.get("lead_lag_own") or {})
-        links = pooled_links(answers)
-        lines += ["", "| goes with (mass tilt), pooled | r | 95 % interval | runs | N eff | "
-                  "runs disagree (p) | |", "|---|---|---|---|---|---|---|"]
-        for name, c in links["companions"].items():
-            said = {True: "yes", False: "no"}.get(c["goes_with"], "")
-            lines.append(f"| {name} | {_f(c['r'])} | {_f(c['ci_low'])} to {_f(c['ci_high'])} "
-                         f"| {c['runs']} | {_f(c['n_eff'], '{:.0f}')} | "
-                         f"{_f(c['p_heterogeneity'], '{:.2g}')} | {said} |")
-        ph = links["arm_phase"]
-        lines.append(f"| arm phase (each run's period; Fisher's method) | | p "
-                     f"{_f(ph['p'], '{:.2g}')} | {ph['runs']} | | | |")
-    return "\n".join(lines)
+def answer_set(answers: list[dict]) -> dict:
+    """The report over ``answers`` (one per run or entry) as one dict: the runs (without
+    their private arrays), pooled by their means, on one clock where they share a window,
+    and their companions pooled; what ``--json`` prints and
+    :func:`plaiting.report.tilt_answer_text.markdown` renders."""
+    return {"runs": [{k: v for k, v in a.items() if not k.startswith("_")} for a in answers],
+            "pooled": pooled(answers), "shared_over_runs": shared_over_runs(answers),
+            "pooled_links": pooled_links(answers)}
 
 
 def main(argv=None) -> int:
@@ -414,13 +320,13 @@ def main(argv=None) -> int:
         return 2
     if a.ledger:
         answers += ledger_answers(a.ledger, a.t_from, a.t_to, a.include_stale)
+    res = answer_set(answers)
     if a.json:
-        shown = [{k: v for k, v in a.items() if not k.startswith("_")} for a in answers]
-        print(json.dumps(json_safe({"runs": shown, "pooled": pooled(answers),
-                                    "shared_over_runs": shared_over_runs(answers),
-                                    "pooled_links": pooled_links(answers)}), indent=1))
+        print(json.dumps(json_safe(res), indent=1))
     else:
-        print(markdown(answers))
+        from plaiting.report.tilt_answer_text import markdown
+
+        print(markdown(res))
     return 0
 
 

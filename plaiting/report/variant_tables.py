@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from plaiting.report.tilt_answer import _f
+from plaiting.report.tilt_answer_text import num as _f
 
 
 def _ci(c: dict, fmt: str, k: float = 1.0) -> str:
