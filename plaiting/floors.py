@@ -33,6 +33,7 @@ PREFIXES = [
     ("plaiting.api", 7), ("plaiting.model1d.cli", 7), ("plaiting.towline.cli", 7),
     ("plaiting.continuum.cli", 7),
     ("plaiting.bench.faults", 7), ("plaiting.bench.faults_writes", 7),
+    ("plaiting.bench.faults_damage", 7),
     ("plaiting.bench.fault_tools", 7),
     ("plaiting.cli", 7), ("plaiting.cli_commands", 7), ("plaiting.sweep.cli", 7),
     ("plaiting.report.cli", 7),
