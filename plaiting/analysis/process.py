@@ -38,12 +38,12 @@ in any frame has no inner gap and no bed order (see inner_gap.py, bed_order.py).
 ``only`` restricts the work to the named analysers. ``write_analysis`` stores a result beside
 the run file, with what it analysed (:mod:`plaiting.analysis.stored`).
 
-The analysers that read frames are passes (:mod:`.frame_passes`): each frame is read once and
-handed to every pass asked for, with the bed's fits this driver makes once per frame (the
-tilt series they feed is bed_tilt's); the rest read the tow's records and the series at the
-end (residence the last frame too, tension the tilt series and the pillow events, level
-hold the level controller's readings). ``analysis_info.seconds`` times each pass asked for,
-``read`` the frame reads alone.
+The analysers that read frames are passes (:mod:`.frame_passes`, :mod:`.field_passes`):
+each frame is read once and handed to every pass asked for, with the bed's fits this driver
+makes once per frame (the tilt series they feed is bed_tilt's); the rest read the tow's
+records and the series at the end (residence the last frame too, tension the tilt series
+and the pillow events, level hold the level controller's readings).
+``analysis_info.seconds`` times each pass asked for, ``read`` the frame reads alone.
 """
 
 from __future__ import annotations
@@ -62,18 +62,15 @@ from plaiting.scenario_stored import stored_tables
 from .bed_mass_tilt import mass_tilt_frame
 from .bed_tilt import bed_tilt_frame
 from .common import TowShape, null_result
+from .field_passes import BendPass, DensityPass, FieldsPass, StressPass
 from .frame_passes import (
-    BendPass,
     BudgetPass,
-    DensityPass,
-    FieldsPass,
     FrameView,
     InnerGapPass,
     OrderPass,
     PillowPass,
     RunInputs,
     ScrumplePass,
-    StressPass,
     TiltSeries,
 )
 from .level_hold import level_hold
