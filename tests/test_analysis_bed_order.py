@@ -12,6 +12,7 @@ from plaiting.analysis.bed_order import (
     inverted_fraction_bruteforce,
     order_stats,
     quantum_match,
+    summarise_bed_order,
 )
 from plaiting.geometry import JBoxGeometry
 
@@ -91,3 +92,27 @@ def test_log_uniform_lengths_have_no_quantum_excess():
     v = np.exp(rng.uniform(np.log(0.02), np.log(5.0), 5000))
     m = quantum_match(v, 0.1, 0.01)
     assert m["share_near"] == pytest.approx(m["share_log_uniform"], abs=0.03)
+
+
+def test_own_tow_counts_only_the_tow_laid_after_the_runs_start():
+    """A fork started at 10 s: its own-tow figures are those of the pulled segments laid at
+    or after 10 s; the whole figures keep every pulled segment."""
+    n = 40
+    arc = np.arange(n) * 0.01
+    lt = LiftTracker(arc, surface_band_m=0.005)
+    ids = np.arange(n)
+    # the first 20 laid: every other one 2 cm under the surface; the later 20 all on it
+    depth = np.where((ids % 2 == 1) & (ids < 20), 0.02, 0.0)
+    lt.add(1.0, ids, depth)
+    laid = np.where(ids < 20, 5.0, 12.0)
+    pulled = np.full(n, 20.0)
+    rows = np.zeros((0, 5))
+    whole = summarise_bed_order(rows, lt, pulled, 0.01, None, None)
+    out = summarise_bed_order(rows, lt, pulled, 0.01, None, None, laid_time_s=laid,
+                              own_from_s=10.0)
+    assert "own_tow" not in whole
+    own = out["own_tow"]
+    assert own["laid_from_s"] == 10.0 and own["lift_depth_m"]["n"] == 20
+    assert own["lift_depth_m"]["max"] == 0.0 and whole["lift_depth_m"]["max"] == 0.02
+    assert out["lift_depth_m"] == whole["lift_depth_m"]
+    assert own["out_of_sequence_m"]["n"] == 20

@@ -140,6 +140,26 @@ def test_an_entry_without_a_layer_order_gives_none_not_an_error():
     assert fig["oos_peaks_m"] == []
 
 
+def test_own_tow_figures_are_read_where_the_entries_have_them(tmp_path, capsys):
+    """--own-tow reads each entry's figures over the tow laid after its start; an entry
+    without them gives None there (left out of the means), and the bed order stays."""
+    runs = _runs(0.0, 0.01, 0.04, seeds=(1, 2))
+    for i, lo in enumerate(runs.values()):
+        if i < 3:
+            lo["own_tow"] = {"laid_from_s": 230.0, "lift_depth_m": {"mean": 0.02},
+                             "out_of_sequence_m": {**lo["out_of_sequence_m"],
+                                                   "fraction_in_sequence": 0.80, "n": 900}}
+    d = _ledger(tmp_path / "l", runs)
+    whole = layer_order_report(d)
+    own = layer_order_report(d, own=True)
+    assert [x["in_sequence"] for x in own["runs"]] == [0.80, 0.80, 0.80, None]
+    assert own["over_runs"]["lift_mean_m"]["mean"] == pytest.approx(0.02)
+    assert [x["bed_tau_run"] for x in own["runs"]] == [x["bed_tau_run"] for x in whole["runs"]]
+    assert own["n_measured"] == 2700 and whole["n_measured"] == 4 * 2500
+    assert main([str(d), "--own-tow"]) == 0
+    assert "laid after each run's start" in capsys.readouterr().out
+
+
 def test_cli_markdown_json_and_one_line_errors(tmp_path, capsys):
     d = _ledger(tmp_path / "l", _runs(0.0, 0.01, 0.04, seeds=(1, 2)))
     assert main([str(d), "--from", "30"]) == 0

@@ -615,6 +615,37 @@ def test_backfill_adds_the_budget_from_the_entrys_own_run_file(sweep, capsys):
     assert backfill_main([str(led / "none"), str(out)]) == 2
 
 
+def test_backfill_analyses_again_replaces_only_the_named_results(sweep, capsys):
+    """--analyses runs the named analysers again on each entry's run file: their results
+    are this version's (as ``jbox analyse`` gives them), a name the sweep did not ask for is
+    added, the rest of the entry stays, and a second pass finds it done; a bad name is one
+    line, exit 2, nothing touched."""
+    from plaiting.metrics import analyse_run
+    from plaiting.sweep.backfill import main as backfill_main
+
+    d, out, led, _ = sweep
+    names = [r.name for r in _plan(d).runs]
+    before = {n: read_entry(led / f"{n}.json")[0] for n in names}
+    assert backfill_main([str(led), str(out), "--analyses", "nope"]) == 2
+    assert "--analyses" in capsys.readouterr().err
+    assert {n: read_entry(led / f"{n}.json")[0] for n in names} == before
+    assert backfill_main([str(led), str(out), "--analyses", "scrumple", "layer_order"]) == 0
+    assert "2 filled" in capsys.readouterr().out
+    for n in names:
+        e, _ = read_entry(led / f"{n}.json")
+        fresh = analyse_run(out / f"{n}.h5", ["scrumple", "layer_order"])
+        assert json.loads(json.dumps(fresh["scrumple"])) == e["metrics"]["scrumple"]
+        assert json.loads(json.dumps(fresh["layer_order"])) == e["metrics"]["layer_order"]
+        assert "scrumple" in e["analyses"] and "scrumple" not in before[n]["analyses"]
+        assert e["provenance"]["reanalysed"]["analyses"] == ["scrumple", "layer_order"]
+        assert e["series"] == before[n]["series"]
+        for k in before[n]["metrics"]:
+            if k not in ("scrumple", "layer_order"):
+                assert e["metrics"][k] == before[n]["metrics"][k]
+    assert backfill_main([str(led), str(out), "--analyses", "layer_order"]) == 0
+    assert "2 had it" in capsys.readouterr().out
+
+
 def test_the_plan_records_each_runs_canonical_digest(sweep):
     from plaiting.sweep.entry import canonical_digest
 

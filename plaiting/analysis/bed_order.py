@@ -247,7 +247,9 @@ NO_INLET = "not measured: no frame has an inlet section of 20 segments or more"
 
 def summarise_bed_order(rows: np.ndarray, lifts: LiftTracker, pulled_time_s: np.ndarray,
                         segment_length_m: float, scrumple_m: float | None,
-                        layer_m: float | None, on_bed: np.ndarray | None = None) -> dict:
+                        layer_m: float | None, on_bed: np.ndarray | None = None,
+                        laid_time_s: np.ndarray | None = None,
+                        own_from_s: float | None = None) -> dict:
     """The run's bed-order keys for ``layer_order``.
 
     rows (F, 5): per frame t, bed tau, bed inverted fraction, inlet tau, inlet inverted
@@ -256,7 +258,12 @@ def summarise_bed_order(rows: np.ndarray, lifts: LiftTracker, pulled_time_s: np.
     spread; frames are correlated). ``on_bed`` (F,) bool: whether a frame's order was measured
     in an outlet bed (else behind the tow's front); when no counted frame was, the bed keys
     are None with ``<key>_reason`` and the front's order is in ``front_kendall_tau``
-    and ``front_inverted_pair_fraction`` (a short run has no bed to order)."""
+    and ``front_inverted_pair_fraction`` (a short run has no bed to order).
+
+    ``own_from_s`` (a run started from a state at that time, s) with ``laid_time_s`` (n_seg,):
+    ``own_tow`` then holds the lift depth and the out-of-sequence lengths again over the
+    pulled segments laid at or after it, the tow laid under the run's own settings (a fork's
+    first pulls are tow laid before it)."""
     pulled = np.isfinite(np.asarray(pulled_time_s, float))
     on_bed = np.ones(len(rows), bool) if on_bed is None else np.asarray(on_bed, bool)
     if pulled.any():  # the bed's order matters from the first pull-off on
@@ -292,7 +299,22 @@ def summarise_bed_order(rows: np.ndarray, lifts: LiftTracker, pulled_time_s: np.
         out["inlet_kendall_tau_reason"] = out["inlet_inverted_pair_fraction_reason"] = NO_INLET
     n = min(len(pulled), len(lifts.depth))
     sel = pulled[:n] & np.isfinite(lifts.depth[:n])
+    out.update(_pulled_figures(lifts, sel, segment_length_m, scrumple_m, layer_m))
+    if own_from_s is not None and laid_time_s is not None:
+        laid = np.asarray(laid_time_s, float)[:n]
+        own = sel & (np.nan_to_num(laid, nan=-np.inf) >= own_from_s)
+        out["own_tow"] = {"laid_from_s": float(own_from_s),
+                          **_pulled_figures(lifts, own, segment_length_m, scrumple_m,
+                                            layer_m)}
+    return out
+
+
+def _pulled_figures(lifts: LiftTracker, sel: np.ndarray, segment_length_m: float,
+                    scrumple_m: float | None, layer_m: float | None) -> dict:
+    """``lift_depth_m`` and ``out_of_sequence_m`` over the segments ``sel`` (n,) marks."""
+    n = len(sel)
     d, oos = lifts.depth[:n][sel], lifts.oos_m[:n][sel]
+    out = {}
     if len(d):
         edges = np.linspace(0.0, max(float(d.max()), segment_length_m) * 1.0001, 31)
         counts, _ = np.histogram(d, edges)

@@ -75,6 +75,7 @@ class RunInputs:
     times: np.ndarray
     late_from: float  # s: density and stress average the frames from here
     fill_end: float | None  # s: when the box was filled (None: never)
+    start_time: float = 0.0  # s: the run's start (its start state's time; 0 from empty)
 
     def fill_end_of_pulls(self) -> float | None:
         """The fill's end where the run pulled tow off (its record of pulls exists), else
@@ -254,7 +255,8 @@ class OrderPass(FramePass):
                 "reason", "no scrumple length")
         lo.update(summarise_bed_order(np.array(self.rows).reshape(-1, 5), self.lifts,
                                       run.pulled, ell, sl, lo["plaiting_layer_length_m"],
-                                      np.array(self.on_bed, bool)))
+                                      np.array(self.on_bed, bool), run.laid,
+                                      run.start_time if run.start_time > 0 else None))
         lo["bed_order"]["frames_behind_front"] = self.n_front
         return lo
 

@@ -242,7 +242,8 @@ def _run_inputs(f: h5py.File, times: np.ndarray) -> RunInputs:
         arm_on=bool(em.get("enabled", period is not None)), pull_speed=_speed(pu),
         times=times,
         late_from=(times[-1] - LATE_FRACTION * (times[-1] - times[0]) if len(times) else 0.0),
-        fill_end=fill_end_s(f, pulled))
+        fill_end=fill_end_s(f, pulled),
+        start_time=float(f.attrs.get("start_time_s", 0.0) or 0.0))
 
 
 def _passes(want: set[str], run: RunInputs, nf: int, tilt: TiltSeries, frames) -> list:

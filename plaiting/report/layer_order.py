@@ -48,9 +48,10 @@ from plaiting.cli_help import Parser, print_report
 
 #: the per-run figures summarised over runs, in the order printed
 FIGURES = ("bed_tau_run", "bed_tau_window", "inlet_tau", "in_sequence", "lift_mean_m",
-           "lift_p95_m", "lift_max_m", "oos_p99_m", "near_layer", "near_layer_log_uniform")
-#: the figures fitted by setting against the baseline
-BY_SETTING = ("in_sequence", "bed_tau_window")
+           "lift_p95_m", "lift_max_m", "oos_p99_m", "near_layer", "near_layer_log_uniform",
+           "fold_m")
+#: the figures fitted by setting against the baseline (a table only where some run has one)
+BY_SETTING = ("in_sequence", "bed_tau_window", "fold_m")
 
 
 class LayerOrderError(ValueError):
@@ -63,12 +64,15 @@ def _get(d: dict | None, *keys):
     return d
 
 
-def run_figures(entry: dict, from_s: float | None = None) -> dict:
+def run_figures(entry: dict, from_s: float | None = None, own: bool = False) -> dict:
     """One ledger entry's layer-order figures (None where its analysis lacks one); lengths
     in m, shares as fractions; ``hist``: its out-of-sequence histogram (edges (k + 1,),
-    counts (k,), segments measured) for the spectrum."""
+    counts (k,), segments measured) for the spectrum. ``own``: the pulled tow's figures
+    (share in sequence, lift depth, out-of-sequence lengths) over the tow laid after the
+    run's start only (``own_tow``; None where the entry has none)."""
     lo = _get(entry, "metrics", "layer_order") or {}
     bo = lo.get("bed_order") or {}
+    pulled = (lo.get("own_tow") or {}) if own else lo
     t = np.asarray(bo.get("series_t") or [], float)
     tau = np.asarray([np.nan if v is None else v for v in bo.get("bed_tau_series") or []],
                      float)
@@ -76,8 +80,8 @@ def run_figures(entry: dict, from_s: float | None = None) -> dict:
     if len(t) and len(t) == len(tau):
         m = np.isfinite(tau) & (t >= (from_s if from_s is not None else -np.inf) - 1e-9)
         win = float(tau[m].mean()) if m.any() else None
-    oos = lo.get("out_of_sequence_m") or {}
-    lift = lo.get("lift_depth_m") or {}
+    oos = pulled.get("out_of_sequence_m") or {}
+    lift = pulled.get("lift_depth_m") or {}
     quantum = _get(oos, "quanta", "plaiting_layer") or {}
     edges, counts = oos.get("edges_m") or [], oos.get("counts") or []
     filled = [edges[i + 1] for i, c in enumerate(counts) if c and i + 1 < len(edges)]
@@ -88,6 +92,7 @@ def run_figures(entry: dict, from_s: float | None = None) -> dict:
             "lift_max_m": lift.get("max"), "oos_p99_m": _get(oos, "quantiles_m", "p99"),
             "oos_peaks_m": oos.get("peaks_m") or [],
             "layer_m": quantum.get("quantum_m") or lo.get("plaiting_layer_length_m"),
+            "fold_m": lo.get("scrumple_length_m"),
             "near_layer": quantum.get("share_near"),
             "near_layer_log_uniform": quantum.get("share_log_uniform"),
             "longest_m": max(filled) if filled else None,  # the last filled bin's upper edge
@@ -96,7 +101,7 @@ def run_figures(entry: dict, from_s: float | None = None) -> dict:
 
 
 def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: int = 0,
-                       include_stale: bool = False) -> dict:
+                       include_stale: bool = False, own: bool = False) -> dict:
     """Per run, over runs, by setting and the quantum test (module docstring), as a dict."""
     from plaiting.report.sweep_sources import complete_entries, runs_from_ledger
     from plaiting.report.variant_effects import setting_label
@@ -123,7 +128,7 @@ def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: i
         i = points.index(tuple(r["params"].get(k) for k in keys))
         rows.append({"run": r["name"], "seed": r["seed"], "setting": i,
                      "label": setting_label(r["params"], base, info.get("settings")),
-                     **run_figures(e, from_s)})
+                     **run_figures(e, from_s, own)})
     spec = spectrum([x.pop("hist") for x in rows])  # arrays: summarised here, not kept
     over = {f: {**mean_ci([x[f] for x in rows]), **_range([x[f] for x in rows])}
             for f in FIGURES}
@@ -138,7 +143,8 @@ def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: i
                           **mean_ci([x[f] for x in rows if x["setting"] == i]),
                           "against_baseline": fit["effects"].get(i) if i != baseline else None}
                          for i in sorted(labels)]}
-    return {"ledger": str(ledger), "from_s": from_s, "runs": rows, "n_runs": len(rows),
+    return {"ledger": str(ledger), "from_s": from_s, "own_tow": own, "runs": rows,
+            "n_runs": len(rows),
             "n_planned": len(runs), "n_measured": int(sum(x["n_measured"] or 0 for x in rows)),
             "over_runs": over,
             "quantum": {"excess": excess, "verdict": verdict, "runs_testable": testable,
@@ -192,15 +198,18 @@ SHOWN = {"bed_tau_run": ("bed order tau, whole run", 1, "{:.2f}"),
          "lift_max_m": ("lift depth, max (cm)", 100, "{:.1f}"),
          "oos_p99_m": ("out-of-sequence length, p99 (cm)", 100, "{:.0f}"),
          "near_layer": ("out-of-sequence lengths near k U t_p / 2 (%)", 100, "{:.1f}"),
-         "near_layer_log_uniform": ("the same for a log-uniform spread (%)", 100, "{:.1f}")}
+         "near_layer_log_uniform": ("the same for a log-uniform spread (%)", 100, "{:.1f}"),
+         "fold_m": ("fold (scrumple) length of the run's laying (cm)", 100, "{:.1f}")}
 
 
 def headline(res: dict) -> str:
     """The report's first line: runs, window, segments measured."""
     win = "" if res["from_s"] is None else f", window t >= {res['from_s']:g} s"
+    tow = ("the pulled tow laid after each run's start (own tow)" if res.get("own_tow")
+           else "each whole run's pulled tow")
     return (f"Layer order over {res['n_runs']} of {res['n_planned']} planned runs "
-            f"({res['ledger']}{win} for the bed order's window; the rest over each whole "
-            f"run); {res['n_measured']} segments pulled off a measured bed.")
+            f"({res['ledger']}{win} for the bed order's window; the rest over {tow}); "
+            f"{res['n_measured']} segments pulled off a measured bed.")
 
 
 def quantum_line(res: dict) -> str:
@@ -265,6 +274,8 @@ def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
     for f in BY_SETTING:
         name, k, fmt = SHOWN[f]
         b = res["by_setting"][f]
+        if all(s["mean"] is None for s in b["settings"]):
+            continue
         rows = []
         for s in b["settings"]:
             eff = s["against_baseline"]
@@ -286,11 +297,12 @@ def tables(res: dict) -> list[tuple[str, list[str], list[list[str]]]]:
             _f(x["lift_p95_m"], "{:.1f}", 100),
             _f(x["oos_p99_m"], "{:.0f}", 100),
             _f(x["longest_m"], "{:.0f}", 100),
-            _f(x["layer_m"], "{:.0f}", 100),
+            _f(x["layer_m"], "{:.0f}", 100), _f(x["fold_m"], "{:.1f}", 100),
             ", ".join(f"{100 * p:.0f}" for p in x["oos_peaks_m"][:4])])
     out.append(("Per run:", ["setting", "seed", "in sequence (%)", "segments",
                              "bed tau (window)", "lift p95 (cm)", "oos p99 (cm)",
-                             "longest (cm)", "layer U t_p / 2 (cm)", "peaks (cm)"], per))
+                             "longest (cm)", "layer U t_p / 2 (cm)", "fold (cm)",
+                             "peaks (cm)"], per))
     return out
 
 
@@ -338,10 +350,14 @@ def main(argv=None) -> int:
                     help="which setting is the baseline, in the plan's order (default 0)")
     ap.add_argument("--include-stale", action="store_true",
                     help="count entries made by code with another trajectory fingerprint")
+    ap.add_argument("--own-tow", action="store_true",
+                    help="the pulled tow's figures over the tow laid after each run's start "
+                         "(a fork's own laying; entries analysed for it)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
     a = ap.parse_args(argv)
     return print_report(lambda: layer_order_report(
-        Path(a.ledger), from_s=a.from_s, baseline=a.baseline, include_stale=a.include_stale),
+        Path(a.ledger), from_s=a.from_s, baseline=a.baseline, include_stale=a.include_stale,
+        own=a.own_tow),
         markdown, a.json, (LayerOrderError,))
 
 

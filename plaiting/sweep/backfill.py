@@ -1,7 +1,7 @@
 """Backfill: add a series that later versions record to ledger entries made before them,
-from the entries' own run files.
+or analyse them again with analysers added or extended since, from their own run files.
 
-    python -m plaiting.sweep.backfill LEDGER RUNS_DIR [--dry-run]
+    python -m plaiting.sweep.backfill LEDGER RUNS_DIR [--analyses NAME ...] [--dry-run]
 
 A ledger entry keeps what its run gave when it was entered; an analysis added since (the
 bed's budget, ``series.bed_budget``, :mod:`plaiting.analysis.bed_budget`) is missing from
@@ -15,6 +15,15 @@ from it exactly as a new entry would compute it. This command does that, and onl
 - the entry is rewritten atomically with the series added and
   ``provenance.backfilled`` saying what was added, by which jbox and commit, and when;
   nothing else in it changes (its digest, fingerprint and the sweep's verdict on it stay).
+
+With ``--analyses NAME ...`` the named analysers (``jbox analyse --only`` names) are run
+again on each entry's run file by this version, under the same identity check, and their
+results replace the entry's (``metrics.<name>``, and the per-frame series an entry keeps
+apart); names the sweep did not ask for are added to ``analyses``, and
+``provenance.reanalysed`` says which, by which jbox and commit, and when. An entry whose
+``provenance.reanalysed`` already lists every name "has it". (The layer order of a fork,
+for one, gained its figures over the tow laid after the fork, ``own_tow``; the scrumple
+analyser gives each fork's own fold length.)
 
 Exit 0 when every entry was handled (filled or already had it), 1 when some were left, 2 on
 bad input.
@@ -46,11 +55,10 @@ def _same_run(entry: dict, ident: dict | None) -> str:
     return ""
 
 
-def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False) -> list[tuple[str, str]]:
-    """(entry name, what was done or why not) for every entry of ``ledger``."""
-    import h5py
-
-    from plaiting.analysis.bed_budget import as_lists, run_file_series
+def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False,
+             analyses: list[str] | None = None) -> list[tuple[str, str]]:
+    """(entry name, what was done or why not) for every entry of ``ledger``: the budget
+    series added, or with ``analyses`` those analysers run again (module docstring)."""
     from plaiting.provenance import git_commit, jbox_version
     from plaiting.sweep.entry import run_identity
     from plaiting.sweep.ledger import read_ledger, write_entry
@@ -58,7 +66,7 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False) -> list[tuple[
     _, entries, bad = read_ledger(ledger)
     out = [(name, f"left: {why}") for name, why in bad.items()]
     for name, e in sorted(entries.items()):
-        if SERIES in (e.get("series") or {}):
+        if _has_it(e, analyses):
             out.append((name, "has it"))
             continue
         run = runs_dir / str(e.get("run_file") or f"{name}.h5")
@@ -69,15 +77,49 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False) -> list[tuple[
         if dry_run:
             out.append((name, "would fill"))
             continue
-        with h5py.File(run, "r") as f:
-            e["series"][SERIES] = as_lists(run_file_series(f))
-        e.setdefault("provenance", {})["backfilled"] = {
-            "series": [SERIES], "from": run.name, "jbox": jbox_version(),
-            "git_commit": git_commit() or "", "utc": datetime.now(UTC).isoformat(
-                timespec="seconds")}
+        stamp = {"from": run.name, "jbox": jbox_version(), "git_commit": git_commit() or "",
+                 "utc": datetime.now(UTC).isoformat(timespec="seconds")}
+        if analyses:
+            _reanalyse(e, run, analyses)
+            e.setdefault("provenance", {})["reanalysed"] = {"analyses": list(analyses),
+                                                            **stamp}
+        else:
+            _add_budget(e, run)
+            e.setdefault("provenance", {})["backfilled"] = {"series": [SERIES], **stamp}
         write_entry(ledger, e)
         out.append((name, "filled"))
     return out
+
+
+def _has_it(entry: dict, analyses: list[str] | None) -> bool:
+    if not analyses:
+        return SERIES in (entry.get("series") or {})
+    done = ((entry.get("provenance") or {}).get("reanalysed") or {}).get("analyses") or []
+    return set(analyses) <= set(done)
+
+
+def _add_budget(entry: dict, run: Path) -> None:
+    import h5py
+
+    from plaiting.analysis.bed_budget import as_lists, run_file_series
+
+    with h5py.File(run, "r") as f:
+        entry["series"][SERIES] = as_lists(run_file_series(f))
+
+
+def _reanalyse(entry: dict, run: Path, analyses: list[str]) -> None:
+    """Replace ``entry``'s results of ``analyses`` by this version's, from ``run``."""
+    from plaiting.metrics import analyse_run
+    from plaiting.sweep.entry import split_series
+
+    kept, series = split_series(analyse_run(run, analyses))
+    metrics = entry.setdefault("metrics", {})
+    for name in analyses:
+        metrics[name] = kept.get(name)
+        if name in series:
+            entry.setdefault("series", {})[name] = series[name]
+    entry["analyses"] = list(entry.get("analyses") or []) + [
+        n for n in analyses if n not in (entry.get("analyses") or [])]
 
 
 def main(argv=None) -> int:
@@ -85,6 +127,8 @@ def main(argv=None) -> int:
                 description=__doc__.split("\n\n")[0])
     ap.add_argument("ledger", help="a sweep's results ledger (results/<sweep>/)")
     ap.add_argument("runs", help="the sweep folder that holds the entries' run files")
+    ap.add_argument("--analyses", nargs="+", metavar="NAME",
+                    help="run these analysers again and replace their results")
     ap.add_argument("--dry-run", action="store_true", help="say what would be done")
     a = ap.parse_args(argv)
     for path, what in ((a.ledger, "ledger"), (a.runs, "runs")):
@@ -93,7 +137,16 @@ def main(argv=None) -> int:
                   f"{'results ledger' if what == 'ledger' else 'folder of run files'}",
                   file=sys.stderr)
             return 2
-    done = backfill(Path(a.ledger), Path(a.runs), a.dry_run)
+    if a.analyses:
+        from plaiting.errors import InputError
+        from plaiting.metrics import check_names
+
+        try:
+            check_names(a.analyses, "--analyses")
+        except InputError as exc:
+            print(exc.line(), file=sys.stderr)
+            return 2
+    done = backfill(Path(a.ledger), Path(a.runs), a.dry_run, a.analyses)
     for name, what in done:
         print(f"  {what}: {name}")
     left = sum(w.startswith("left") for _, w in done)
