@@ -165,7 +165,8 @@ def test_cli_markdown_json_and_one_line_errors(tmp_path, capsys):
     assert main([str(d), "--from", "30"]) == 0
     out = capsys.readouterr().out
     assert "pulled in sequence (%)" in out and "window t >= 30 s" in out
-    assert "Out-of-sequence lengths over 4 runs" in out and "not testable" in out
+    assert "Out-of-sequence lengths over 4 runs" in out
+    assert "Second mode: not testable (no local maximum follows" in out
     assert main([str(d), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n_runs"] == 4
     for argv, what in (([str(tmp_path / "none")], "ledger:"),

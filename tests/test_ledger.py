@@ -637,7 +637,8 @@ def test_backfill_analyses_again_replaces_only_the_named_results(sweep, capsys):
         assert json.loads(json.dumps(fresh["scrumple"])) == e["metrics"]["scrumple"]
         assert json.loads(json.dumps(fresh["layer_order"])) == e["metrics"]["layer_order"]
         assert "scrumple" in e["analyses"] and "scrumple" not in before[n]["analyses"]
-        assert e["provenance"]["reanalysed"]["analyses"] == ["scrumple", "layer_order"]
+        assert [p["analyses"] for p in e["provenance"]["reanalysed"]] == [
+            ["scrumple", "layer_order"]]
         assert e["series"] == before[n]["series"]
         for k in before[n]["metrics"]:
             if k not in ("scrumple", "layer_order"):

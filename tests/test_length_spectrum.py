@@ -46,6 +46,25 @@ def test_one_falling_population_has_no_second_mode():
     assert sp["second_mode"]["verdict"] != "second mode"
 
 
+def test_a_flat_tail_gives_no_second_mode_on_the_held_out_runs():
+    """Lengths spread evenly in ln(length) over 6-60 cm beside the short mode: the locating
+    runs find wiggles there, and the held-out runs do not confirm them (ten sets of runs;
+    most of them get as far as the held-out test)."""
+    verdicts = []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        runs = []
+        for _ in range(16):
+            v = np.concatenate([np.exp(rng.normal(np.log(0.025), 0.35, 150)),
+                                np.exp(rng.uniform(np.log(0.06), np.log(0.6), 60)),
+                                np.zeros(2790)])
+            d = distribution(v, SEG)
+            runs.append((np.asarray(d["edges_m"]), np.asarray(d["counts"]), d["n"]))
+        verdicts.append(spectrum(runs)["second_mode"]["verdict"])
+    assert "second mode" not in verdicts
+    assert sum(v in ("none", "unresolved") for v in verdicts) >= 5
+
+
 def test_too_few_runs_are_not_testable():
     rng = np.random.default_rng(4)
     sp = spectrum([_run(rng, 3000, 150, 40) for _ in range(3)])

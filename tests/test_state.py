@@ -82,6 +82,26 @@ def test_a_run_from_a_state_continues_bit_for_bit(original, tmp_path):
         assert fb.attrs["start_state_sha256"] == state.file_sha256(src)
 
 
+def test_a_forks_layer_order_counts_its_own_tow_apart(original, tmp_path):
+    """A run from a state records its start time, and its layer order gives the pulled
+    tow's figures again over the tow laid after it (own_tow); a run from empty does not."""
+    from plaiting.metrics import analyse_run
+
+    _, _, out = original
+    src = state.kept_states(out)[1.0]
+    scn = write_scenario(tmp_path, _with_run(LEVEL, start_state=src, sim_time_s=1.0))
+    fork = str(tmp_path / "b.h5")
+    execute(load_model(scn), fork)
+    lo = analyse_run(fork, ["layer_order"])["layer_order"]
+    own = lo["own_tow"]
+    assert own["laid_from_s"] == pytest.approx(1.0)
+    with h5py.File(fork) as f:
+        laid, pulled = f["tow/laid_time_s"][:], f["tow/pulled_time_s"][:]
+    assert own["lift_depth_m"]["n"] <= lo["lift_depth_m"]["n"]
+    assert own["out_of_sequence_m"]["n"] <= int(np.sum(np.isfinite(pulled) & (laid >= 1.0)))
+    assert "own_tow" not in analyse_run(out, ["layer_order"])["layer_order"]
+
+
 def test_another_seed_forks(original, tmp_path):
     _, _, out = original
     src = state.kept_states(out)[1.0]

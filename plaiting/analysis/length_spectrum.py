@@ -10,12 +10,17 @@ straight line in ln(length); a length the tow prefers shows as a mode).
 
 Over runs, the mean density per grid cell with a 95 % t interval. Its modes are the local
 maxima of the mean curve. Whether a second mode is real, and not a wiggle of the tail, is
-tested on runs that did not choose it: the runs in even places (in the order given) locate
-the curve's first mode, the trough after it and the highest cell beyond the trough; the runs
-in odd places then give, per run, the density at that cell less the density at the trough
-(each averaged over the cell and its two neighbours), with a 95 % t interval over those runs.
-"second mode" where the interval lies above zero, "none" where it lies below, "unresolved"
-across it, "not testable" with fewer than two runs a side or no trough.
+tested on runs that did not choose it: the runs in even places (in the order given) locate,
+on their mean curve, the highest cell, the highest local maximum after it (the second mode)
+and the lowest cell between the two (the trough); the runs in odd places then give, per
+run, the density at the mode less the density at the trough (each averaged over the cell
+and its two neighbours), with a 95 % t interval over those runs. "second mode" where the
+interval lies above zero, "none" where it lies below, "unresolved" across it, "not
+testable" with fewer than two runs a side or no local maximum after the highest cell.
+
+The test holds out runs, not what they pulled: forks of one state that pull tow laid before
+the fork pull from one laid bed, so there it sets a mode against the pull-to-pull noise of
+that bed, not against the laying's.
 
 All lengths in m, densities in (share of a run's measured segments) per unit ln(length).
 """
@@ -68,9 +73,9 @@ def modes(density: np.ndarray) -> list[int]:
 
 
 def second_mode_cells(density: np.ndarray) -> tuple[int, int] | None:
-    """(trough, mode) cells of ``density`` (n,): the lowest cell after the first mode (the
-    highest cell) and the highest cell beyond that trough; None when the curve falls all the
-    way (no cell beyond its lowest point stands above it)."""
+    """(trough, mode) cells of ``density`` (n,): the mode is the highest local maximum
+    (:func:`modes`) after the highest cell, the trough the lowest cell between the two; None
+    when no local maximum follows the highest cell."""
     d = np.asarray(density, float)
     if len(d) < 3 or not np.isfinite(d).all() or d.max() <= 0:
         return None
@@ -96,7 +101,8 @@ def spectrum(hists: list[tuple[np.ndarray, np.ndarray, int]]) -> dict:
     used = [(e, c, n) for e, c, n in hists if n > 0]
     if not len(grid) or not used:
         return {"edges_m": [], "centres_m": [], "mean": [], "cells": [], "modes_m": [],
-                "n_runs": len(used), "second_mode": {"verdict": "not testable"}}
+                "n_runs": len(used), "second_mode": {
+                    "verdict": "not testable", "why": "no run has out-of-sequence lengths"}}
     dens = np.array([density_on(grid, e, c, n) for e, c, n in used])
     centres = np.sqrt(grid[:-1] * grid[1:])
     mean = dens.mean(axis=0)
@@ -113,7 +119,8 @@ def _held_out(dens: np.ndarray, centres: np.ndarray) -> dict:
         return {"verdict": "not testable", "why": "fewer than two runs a side"}
     cells = second_mode_cells(locate.mean(axis=0))
     if cells is None:
-        return {"verdict": "not testable", "why": "the locating runs' curve has no trough"}
+        return {"verdict": "not testable",
+                "why": "no local maximum follows the locating runs' highest cell"}
     trough, mode = cells
     diff = mean_ci([_around(d, mode) - _around(d, trough) for d in test])
     at_trough = float(np.mean([_around(d, trough) for d in test]))

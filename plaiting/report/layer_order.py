@@ -8,13 +8,17 @@ alone:
 - per run: the bed's plug order (Kendall tau over the whole run and over the window from
   ``--from``), the inlet column's, the share of the segments pulled off a measured bed that
   leave in sequence (and how many there were), the lift depth (mean, p95, max), the p99 of
-  the out-of-sequence length and its peaks, and the share of out-of-sequence lengths near
+  the out-of-sequence length and its peaks, the share of out-of-sequence lengths near
   a multiple of the plaiting layer's length U t_p / 2 beside the share a log-uniform spread
-  of lengths would put there;
+  of lengths would put there, and the fold (scrumple) length of the run's own laying where
+  its entry has the scrumple analysis;
 - over runs: each figure's mean, sd and range;
-- by setting: the share in sequence and the window's bed order, each setting against the
-  baseline among runs (setting + seed, :func:`plaiting.analysis.shared_trajectory.among_runs`,
-  95 % t intervals on the residual dof);
+- the spectrum of the out-of-sequence lengths over runs, its modes and a held-out test of a
+  second mode (:mod:`plaiting.analysis.length_spectrum`);
+- by setting: the share in sequence, the window's bed order and the fold length, each
+  setting against the baseline among runs (setting + seed,
+  :func:`plaiting.analysis.shared_trajectory.among_runs`, 95 % t intervals on the residual
+  dof; a figure no run has gets no table);
 - the quantum test, over the runs whose out-of-sequence lengths reach the band about the
   plaiting layer (0.75 of it; a run whose longest length falls short has nothing to say):
   the share near the layer less the log-uniform share, its mean over those runs with a
@@ -27,9 +31,12 @@ alone:
   before the fork under another.
 
 The share in sequence, the lift depth and the out-of-sequence lengths are each run's whole
-figures (its pulled tow); only the bed order's window follows ``--from``.
+figures (all its pulled tow) or, with ``--own-tow``, those over the pulled tow laid after
+the run's start (``own_tow``: a fork's own laying; None for an entry without it); only the
+bed order's window follows ``--from``.
 
-    python -m plaiting.report.layer_order LEDGER [--from T] [--baseline N] [--json]
+    python -m plaiting.report.layer_order LEDGER [--from T] [--baseline N] [--own-tow]
+        [--include-stale] [--json]
 
 Errors (a folder that is not a ledger, a baseline it lacks) are one line, exit 2.
 """
@@ -102,7 +109,8 @@ def run_figures(entry: dict, from_s: float | None = None, own: bool = False) -> 
 
 def layer_order_report(ledger: Path, *, from_s: float | None = None, baseline: int = 0,
                        include_stale: bool = False, own: bool = False) -> dict:
-    """Per run, over runs, by setting and the quantum test (module docstring), as a dict."""
+    """Per run, over runs, the length spectrum, by setting and the quantum test (module
+    docstring), as a dict; ``own``: the pulled tow's figures over each run's own tow."""
     from plaiting.report.sweep_sources import complete_entries, runs_from_ledger
     from plaiting.report.variant_effects import setting_label
 
@@ -231,9 +239,9 @@ def spectrum_line(res: dict) -> str:
     """The spectrum's modes and the held-out test of its second mode, in one line."""
     sp = res["spectrum"]
     m = sp["second_mode"]
-    modes = ", ".join(f"{100 * x:.1f}" for x in sp["modes_m"]) or "none"
-    head = (f"Out-of-sequence lengths over {sp['n_runs']} runs: modes of the mean spectrum "
-            f"at {modes} cm.")
+    modes = ", ".join(f"{100 * x:.1f}" for x in sp["modes_m"])
+    head = (f"Out-of-sequence lengths over {sp['n_runs']} runs: "
+            + (f"modes of the mean spectrum at {modes} cm." if modes else "no spectrum."))
     if m["verdict"] == "not testable":
         return f"{head} Second mode: not testable ({m.get('why', '')})."
     d = {k: (None if m["difference"].get(k) is None else 100 * m["difference"][k])

@@ -20,8 +20,10 @@ With ``--analyses NAME ...`` the named analysers (``jbox analyse --only`` names)
 again on each entry's run file by this version, under the same identity check, and their
 results replace the entry's (``metrics.<name>``, and the per-frame series an entry keeps
 apart); names the sweep did not ask for are added to ``analyses``, and
-``provenance.reanalysed`` says which, by which jbox and commit, and when. An entry whose
-``provenance.reanalysed`` already lists every name "has it". (The layer order of a fork,
+``provenance.reanalysed`` gains a pass saying which, by which jbox and commit, and when
+(the passes are kept, oldest first). An entry whose passes already name every analyser
+"has it". Name the scrumple analyser with the layer order: the layer order takes the run's
+fold length from the scrumple result of the same pass. (The layer order of a fork,
 for one, gained its figures over the tow laid after the fork, ``own_tow``; the scrumple
 analyser gives each fork's own fold length.)
 
@@ -65,6 +67,8 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False,
 
     _, entries, bad = read_ledger(ledger)
     out = [(name, f"left: {why}") for name, why in bad.items()]
+    # the code as it stands before this pass writes anything (its entries dirty the tree)
+    code = {"jbox": jbox_version(), "git_commit": git_commit() or ""}
     for name, e in sorted(entries.items()):
         if _has_it(e, analyses):
             out.append((name, "has it"))
@@ -77,12 +81,12 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False,
         if dry_run:
             out.append((name, "would fill"))
             continue
-        stamp = {"from": run.name, "jbox": jbox_version(), "git_commit": git_commit() or "",
+        stamp = {"from": run.name, **code,
                  "utc": datetime.now(UTC).isoformat(timespec="seconds")}
         if analyses:
             _reanalyse(e, run, analyses)
-            e.setdefault("provenance", {})["reanalysed"] = {"analyses": list(analyses),
-                                                            **stamp}
+            prov = e.setdefault("provenance", {})
+            prov["reanalysed"] = [*_passes(prov), {"analyses": list(analyses), **stamp}]
         else:
             _add_budget(e, run)
             e.setdefault("provenance", {})["backfilled"] = {"series": [SERIES], **stamp}
@@ -94,8 +98,14 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False,
 def _has_it(entry: dict, analyses: list[str] | None) -> bool:
     if not analyses:
         return SERIES in (entry.get("series") or {})
-    done = ((entry.get("provenance") or {}).get("reanalysed") or {}).get("analyses") or []
-    return set(analyses) <= set(done)
+    done = {n for p in _passes(entry.get("provenance") or {}) for n in p.get("analyses", [])}
+    return set(analyses) <= done
+
+
+def _passes(prov: dict) -> list[dict]:
+    """The entry's re-analysis passes, oldest first (one pass was once kept as a dict)."""
+    r = prov.get("reanalysed") or []
+    return [r] if isinstance(r, dict) else list(r)
 
 
 def _add_budget(entry: dict, run: Path) -> None:
