@@ -57,18 +57,26 @@ def jbox_version() -> str:
         return "unknown"
 
 
+#: tracked folders that hold data jbox writes, not code: a change there leaves the code clean
+DATA_DIRS = ("results",)
+
+
 @functools.cache
 def git_commit() -> str | None:
-    """``<sha>`` (``+dirty`` when tracked files differ) of the checkout jbox runs from, else
-    None (an installed wheel, or no git)."""
+    """``<sha>`` (``+dirty`` when tracked files of the code differ) of the checkout jbox runs
+    from, else None (an installed wheel, or no git). The results ledgers (:data:`DATA_DIRS`)
+    do not count: a sweep commits them as its runs finish, and its later runs' code is the
+    same."""
     if not (_ROOT / ".git").exists():
         return None
     try:
         sha = subprocess.run(["git", "-C", str(_ROOT), "rev-parse", "HEAD"], capture_output=True,
                              text=True, timeout=5, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(_ROOT), "status", "--porcelain",
-                                "--untracked-files=no"], capture_output=True, text=True,
-                               timeout=5, check=True).stdout.strip()
+                                "--untracked-files=no", "--", ".",
+                                *(f":(exclude){d}" for d in DATA_DIRS)],
+                               capture_output=True, text=True, timeout=5,
+                               check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
     return sha + ("+dirty" if dirty else "") if sha else None
