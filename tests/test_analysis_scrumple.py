@@ -105,3 +105,30 @@ def test_sweep_windows_follow_the_arm():
     w, v = sweep_windows(t, np.zeros_like(t), 2.0, 3.5)
     np.testing.assert_allclose(w, [[0, 1], [1, 2], [2, 3]])
     assert v is None
+
+
+# (amplitude m, frequency Hz, inner dwell, tolerance s on a turn): the sweep spans 0.13 m;
+# at 0.06 m the walls clip the sine over most of each stroke, and the turns are found to
+# within a sixth of a stroke only
+@pytest.mark.parametrize("amp_m, f_hz, dwell, tol_s", [(0.0375, 1.5, 0.0, 0.25),
+                                                        (0.02, 3.0, 0.4, 0.25),
+                                                        (0.06, 0.9, 0.0, 0.45)])
+def test_a_modulated_arms_sweeps_are_its_strokes(amp_m, f_hz, dwell, tol_s):
+    """A sine on the sweep (clipped at the walls, as the emitter lays it) turns the tip
+    within each cycle; the sweeps are still the base strokes, half a period each, with
+    their turns at the base path's (phase 0.3: turning points at 2.7 k - 1.62 s)."""
+    from plaiting.sim.emitter import ArmPath
+
+    arm = ArmPath(-0.2, -0.07, 1.0, 5.4, 0.3, inner_dwell=dwell,
+                  modulation_amplitude_m=amp_m, modulation_frequency_hz=f_hz)
+    t = np.arange(0.0, 60.0, 0.0008)
+    x = np.array([arm.x(s) for s in t])
+    w, _ = sweep_windows(t, x, 5.4, 60.0, 1.0 / f_hz)
+    assert len(w) in (20, 21)
+    np.testing.assert_allclose(w[:, 1] - w[:, 0], 2.7, atol=2 * tol_s)
+    base = (np.arange(1, 23) * 2.7 - 1.62)
+    nearest = np.min(np.abs(w[:, 0][:, None] - base[None, :]), axis=1)
+    assert nearest.max() < tol_s
+    # without the modulation's period the tip's every turn bounds a window
+    w_all, _ = sweep_windows(t, x, 5.4, 60.0)
+    assert len(w_all) > 2 * len(w)

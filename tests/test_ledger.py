@@ -645,6 +645,11 @@ def test_backfill_analyses_again_replaces_only_the_named_results(sweep, capsys):
                 assert e["metrics"][k] == before[n]["metrics"][k]
     assert backfill_main([str(led), str(out), "--analyses", "layer_order"]) == 0
     assert "2 had it" in capsys.readouterr().out
+    assert backfill_main([str(led), str(out), "--analyses", "layer_order", "--again"]) == 0
+    assert "2 filled" in capsys.readouterr().out
+    e, _ = read_entry(led / f"{names[0]}.json")
+    assert [p["analyses"] for p in e["provenance"]["reanalysed"]] == [
+        ["scrumple", "layer_order"], ["layer_order"]]
 
 
 def test_the_plan_records_each_runs_canonical_digest(sweep):

@@ -76,6 +76,7 @@ class RunInputs:
     late_from: float  # s: density and stress average the frames from here
     fill_end: float | None  # s: when the box was filled (None: never)
     start_time: float = 0.0  # s: the run's start (its start state's time; 0 from empty)
+    modulation_period: float = 0.0  # s: the sweep modulation's period (0: none)
 
     def fill_end_of_pulls(self) -> float | None:
         """The fill's end where the run pulled tow off (its record of pulls exists), else
@@ -279,7 +280,7 @@ class ScrumplePass(FramePass):
             x_ser = ser["arm_x_m"][:] if "arm_x_m" in ser else np.zeros(0)
             t_laid = float(np.nanmax(laid)) if np.isfinite(laid).any() else float("nan")
             w, self.arm_v = sweep_windows(t_ser[: len(x_ser)], x_ser[: len(t_ser)],
-                                          run.period, t_laid)
+                                          run.period, t_laid, run.modulation_period)
             self.windows = w[w[:, 1] <= t_laid] if len(w) else w
             for s, (w0, w1) in enumerate(self.windows):
                 j = int(np.searchsorted(times, w1 + SETTLE_FRACTION * (w1 - w0)))

@@ -224,6 +224,13 @@ FINISH_ORDER = ("bed_tilt", "inner_gap", "scrumple", "layer_order", "residence",
                 "level_hold", "fields", "bed_budget")
 
 
+def _modulation_period(em: dict) -> float:
+    """The sweep modulation's period (s) of a stored ``[emitter]``, 0 when it has none."""
+    f_hz = float(em.get("modulation_frequency_hz") or 0.0)
+    amp = float(em.get("modulation_amplitude_m") or 0.0)
+    return 1.0 / f_hz if f_hz > 0 and amp > 0 else 0.0
+
+
 def _run_inputs(f: h5py.File, times: np.ndarray) -> RunInputs:
     """What the passes read of the run besides its frames (:class:`.frame_passes.RunInputs`)."""
     sc = _scenario(f)
@@ -243,7 +250,8 @@ def _run_inputs(f: h5py.File, times: np.ndarray) -> RunInputs:
         times=times,
         late_from=(times[-1] - LATE_FRACTION * (times[-1] - times[0]) if len(times) else 0.0),
         fill_end=fill_end_s(f, pulled),
-        start_time=float(f.attrs.get("start_time_s", 0.0) or 0.0))
+        start_time=float(f.attrs.get("start_time_s", 0.0) or 0.0),
+        modulation_period=_modulation_period(em))
 
 
 def _passes(want: set[str], run: RunInputs, nf: int, tilt: TiltSeries, frames) -> list:

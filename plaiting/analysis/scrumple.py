@@ -161,13 +161,42 @@ def sweep_folds(ids: np.ndarray, position: np.ndarray, segment_length_m: float,
             "spectral_length_m": sp, "n_complete": len(lengths)}
 
 
+def stroke_turns(t_s: np.ndarray, x_m: np.ndarray, modulation_period_s: float,
+                 back_fraction: float = 0.25) -> np.ndarray:
+    """Indices of the base stroke's turns of a modulated arm path x_m (T,) at times t_s (T,):
+    the path averaged over one modulation period (the sine averages out, the stroke stays),
+    then a turn wherever the averaged path has come back by more than ``back_fraction`` of
+    its range from its last extreme (the index is that extreme's last sample), so that what
+    the averaging leaves of the sine (where the walls clip it) turns nothing. Turns come
+    within ~0.1 of a stroke of the base path's; where the walls clip the sine over most of a
+    stroke (an amplitude near half the sweep's range) within ~0.17."""
+    dt = float(np.median(np.diff(t_s))) if len(t_s) > 1 else 0.0
+    k = int(round(modulation_period_s / dt)) if dt > 0 else 0
+    if k < 2 or len(x_m) <= 2 * k:
+        return np.zeros(0, int)
+    xs = np.convolve(x_m, np.ones(k) / k, mode="valid")  # xs[i] averages x[i : i + k]
+    back = back_fraction * float(np.ptp(xs))
+    turns, up, ext = [], xs[1] >= xs[0], 0
+    for i in range(1, len(xs)):
+        if (xs[i] >= xs[ext]) if up else (xs[i] <= xs[ext]):
+            ext = i
+        elif abs(xs[i] - xs[ext]) > back:
+            turns.append(ext)
+            up, ext = not up, i
+    return np.asarray(turns, int) + k // 2  # the averaged sample's centre in the path
+
+
 def sweep_windows(t_s: np.ndarray, arm_x_m: np.ndarray, period_s: float | None,
-                  t_end_s: float) -> tuple[np.ndarray, float | None]:
+                  t_end_s: float, modulation_period_s: float = 0.0
+                  ) -> tuple[np.ndarray, float | None]:
     """Sweep start and end times (k, 2) s and the arm's mean speed (m/s).
 
     t_s, arm_x_m (T,): the arm's recorded path; its turning points bound the sweeps (the
-    partial sweeps before the first and after the last are left out). With no usable path,
-    windows [k p / 2, (k + 1) p / 2) up to t_end_s and speed None.
+    partial sweeps before the first and after the last are left out). A path modulated with
+    a period of ``modulation_period_s`` (s, 0: none) turns within each modulation cycle; its
+    sweeps are bounded by the base stroke's turns (:func:`stroke_turns`), so that a sweep
+    holds a stroke's tow as an unmodulated one does. With no usable path, windows
+    [k p / 2, (k + 1) p / 2) up to t_end_s and speed None.
     """
     t = np.asarray(t_s, np.float64)
     x = np.asarray(arm_x_m, np.float64)
@@ -175,9 +204,12 @@ def sweep_windows(t_s: np.ndarray, arm_x_m: np.ndarray, period_s: float | None,
     t, x = t[ok], x[ok]
     if len(x) >= 3 and np.ptp(x) > 0:
         d = np.diff(x)
-        sign = np.sign(d)
-        nz = np.nonzero(sign)[0]
-        turns = nz[1:][sign[nz[1:]] != sign[nz[:-1]]]  # first step of each new direction
+        if modulation_period_s > 0:
+            turns = stroke_turns(t, x, modulation_period_s)
+        else:
+            sign = np.sign(d)
+            nz = np.nonzero(sign)[0]
+            turns = nz[1:][sign[nz[1:]] != sign[nz[:-1]]]  # first step of each new direction
         edges = t[turns]
         speed = float(np.sum(np.abs(d)) / (t[-1] - t[0])) if t[-1] > t[0] else None
         if len(edges) >= 2:

@@ -1,7 +1,8 @@
 """Backfill: add a series that later versions record to ledger entries made before them,
 or analyse them again with analysers added or extended since, from their own run files.
 
-    python -m plaiting.sweep.backfill LEDGER RUNS_DIR [--analyses NAME ...] [--dry-run]
+    python -m plaiting.sweep.backfill LEDGER RUNS_DIR [--analyses NAME ... [--again]]
+        [--dry-run]
 
 A ledger entry keeps what its run gave when it was entered; an analysis added since (the
 bed's budget, ``series.bed_budget``, :mod:`plaiting.analysis.bed_budget`) is missing from
@@ -22,10 +23,11 @@ results replace the entry's (``metrics.<name>``, and the per-frame series an ent
 apart); names the sweep did not ask for are added to ``analyses``, and
 ``provenance.reanalysed`` gains a pass saying which, by which jbox and commit, and when
 (the passes are kept, oldest first). An entry whose passes already name every analyser
-"has it". Name the scrumple analyser with the layer order: the layer order takes the run's
-fold length from the scrumple result of the same pass. (The layer order of a fork,
-for one, gained its figures over the tow laid after the fork, ``own_tow``; the scrumple
-analyser gives each fork's own fold length.)
+"has it", unless ``--again`` (an analyser changed since its pass). Name the scrumple
+analyser with the layer order: the layer order takes the run's fold length from the
+scrumple result of the same pass. (The layer order of a fork, for one, gained its figures
+over the tow laid after the fork, ``own_tow``; the scrumple analyser gives each fork's own
+fold length.)
 
 Exit 0 when every entry was handled (filled or already had it), 1 when some were left, 2 on
 bad input.
@@ -58,9 +60,10 @@ def _same_run(entry: dict, ident: dict | None) -> str:
 
 
 def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False,
-             analyses: list[str] | None = None) -> list[tuple[str, str]]:
+             analyses: list[str] | None = None, again: bool = False) -> list[tuple[str, str]]:
     """(entry name, what was done or why not) for every entry of ``ledger``: the budget
-    series added, or with ``analyses`` those analysers run again (module docstring)."""
+    series added, or with ``analyses`` those analysers run again (module docstring);
+    ``again``: also where an earlier pass ran them (an analyser changed since)."""
     from plaiting.provenance import git_commit, jbox_version
     from plaiting.sweep.entry import run_identity
     from plaiting.sweep.ledger import read_ledger, write_entry
@@ -70,7 +73,7 @@ def backfill(ledger: Path, runs_dir: Path, dry_run: bool = False,
     # the code as it stands before this pass writes anything (its entries dirty the tree)
     code = {"jbox": jbox_version(), "git_commit": git_commit() or ""}
     for name, e in sorted(entries.items()):
-        if _has_it(e, analyses):
+        if not (again and analyses) and _has_it(e, analyses):
             out.append((name, "has it"))
             continue
         run = runs_dir / str(e.get("run_file") or f"{name}.h5")
@@ -139,6 +142,9 @@ def main(argv=None) -> int:
     ap.add_argument("runs", help="the sweep folder that holds the entries' run files")
     ap.add_argument("--analyses", nargs="+", metavar="NAME",
                     help="run these analysers again and replace their results")
+    ap.add_argument("--again", action="store_true",
+                    help="with --analyses: also entries an earlier pass analysed (an "
+                         "analyser changed since)")
     ap.add_argument("--dry-run", action="store_true", help="say what would be done")
     a = ap.parse_args(argv)
     for path, what in ((a.ledger, "ledger"), (a.runs, "runs")):
@@ -156,7 +162,7 @@ def main(argv=None) -> int:
         except InputError as exc:
             print(exc.line(), file=sys.stderr)
             return 2
-    done = backfill(Path(a.ledger), Path(a.runs), a.dry_run, a.analyses)
+    done = backfill(Path(a.ledger), Path(a.runs), a.dry_run, a.analyses, a.again)
     for name, what in done:
         print(f"  {what}: {name}")
     left = sum(w.startswith("left") for _, w in done)
