@@ -7,7 +7,10 @@ the crimp wavelength and w.
 
 Sweeps are the stretches between turning points of the arm's recorded path (the per-step
 series arm_x_m; without it, windows of t_p / 2 from t = 0), and the arm speed is its mean
-|dx/dt|. For each sweep (laid times between two turning points) the analyser takes the first
+|dx/dt|. A path with a sine on it (the sweep modulation) turns within every cycle of the
+sine; its sweeps are the strokes of the base path (:func:`stroke_turns`), so that a sweep
+holds a stroke's tow, as it does without the sine, and folds are not cut at the sine's
+turns. For each sweep (laid times between two turning points) the analyser takes the first
 frame a settling time after the sweep ends, and the segments of that sweep lying in the inlet
 duct, in tow order. Along the tow's arc length it follows the horizontal component t_x of the
 tangent of the tow smoothed over about one crimp wavelength (the chord between the segments
