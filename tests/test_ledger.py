@@ -500,6 +500,42 @@ def test_a_task_asks_the_ledger_again_when_it_starts(sweep):
     assert h5.stat().st_mtime_ns == before[0] and read_entry(entry)[0] is not None
 
 
+def test_a_run_a_guard_stopped_is_entered_and_not_run_again(sweep, monkeypatch):
+    """A run that ends on a stability guard (here a joint-stretch limit no run meets) is its
+    outcome: its task enters it with its status and stop reason, the sweep calls it valid
+    and does not run it again; a stopped run file without an entry is entered from the
+    file, not run again."""
+    import dataclasses
+
+    import plaiting.sim.run_loop as run_loop
+    from plaiting.sweep.task import run_one
+
+    d, out, led, _ = sweep
+    plan = _planned(d)
+    spec = plan.runs[0]
+    h5, entry = out / f"{spec.name}.h5", led / f"{spec.name}.json"
+    entry.unlink()
+    h5.unlink()
+    strict = dataclasses.replace(run_loop.GuardLimits(), joint_stretch=1e-9)
+    monkeypatch.setattr(run_loop, "GuardLimits", lambda: strict)
+    row = run_one(str(plan.base), spec, str(out), ["bed_tilt", "inner_gap"], "run", str(led))
+    assert row["status"] == "failed" and "stability guard 'joint_stretch'" in row["error"]
+    assert row["error"].startswith("stopped, entered: ")
+    e, _ = read_entry(entry)
+    assert e["status"] == "failed" and "joint_stretch" in e["stop_reason"]
+    assert "bed_tilt" in e["metrics"]
+    verdicts = {v.name: v.state for v in check_sweep(plan, out)[1]}
+    assert verdicts[spec.name] == "valid"
+    made = h5.stat().st_mtime_ns
+    row = run_one(str(plan.base), spec, str(out), ["bed_tilt", "inner_gap"], "run", str(led))
+    assert row["source"] == "ledger" and h5.stat().st_mtime_ns == made  # not run again
+    entry.unlink()
+    assert {v.name: v.state for v in check_sweep(plan, out)[1]}[spec.name] == "recorded"
+    row = run_one(str(plan.base), spec, str(out), ["bed_tilt", "inner_gap"], "run", str(led))
+    assert row["source"] == "run file" and h5.stat().st_mtime_ns == made
+    assert read_entry(entry)[0]["status"] == "failed"
+
+
 def test_a_task_never_deletes_a_run_another_process_is_writing(sweep):
     """A task whose run is being written by another process (it holds the writer lock) fails
     its row, naming that process, and leaves the other's files alone."""

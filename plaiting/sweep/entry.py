@@ -91,9 +91,25 @@ def _text(v) -> str:
     return v.decode() if isinstance(v, bytes) else str(v)
 
 
+def stopped_by_guard(attrs: dict) -> bool:
+    """Whether a run ended on a stability guard (``attrs``: its run file's ``status`` and
+    ``stop_reason``): the box overfilled, the tow escaped, the solver blew up. The same code,
+    scenario and seed stop there again, so the stop is the run's outcome, to be entered as
+    it is. An interrupted or killed run, or one that failed on anything else (a full disk),
+    is not."""
+    return attrs.get("status") == "failed" and "stability guard '" in str(
+        attrs.get("stop_reason") or "")
+
+
+def done_run(ident: dict | None) -> bool:
+    """Whether a run file (its :func:`run_identity`) holds a finished run: complete, or
+    stopped by a guard (:func:`stopped_by_guard`)."""
+    return ident is not None and (ident["status"] == "complete" or stopped_by_guard(ident))
+
+
 def run_identity(path: str | Path) -> dict | None:
-    """``{'status', 'scenario_sha256', 'seed', 'start_state_sha256', 'versions'}`` of a run
-    file ('' for a run started empty); None when it is
+    """``{'status', 'stop_reason', 'scenario_sha256', 'seed', 'start_state_sha256',
+    'versions'}`` of a run file ('' for a run started empty); None when it is
     missing or cannot be read (a half-written file, not HDF5)."""
     import json
 
@@ -110,6 +126,7 @@ def run_identity(path: str | Path) -> dict | None:
             except ValueError:
                 vers = {}
             return {"status": _text(a.get("status", "")),
+                    "stop_reason": _text(a.get("stop_reason", "")),
                     "scenario_sha256": scenario_digest(_text(a.get("scenario_toml", ""))),
                     "seed": int(a["seed"]) if "seed" in a else None,
                     "start_state_sha256": _text(a.get("start_state_sha256", "")),
@@ -267,4 +284,4 @@ def entry_metrics(entry: dict) -> dict:
 
 __all__ = ["LEDGER_VERSION", "build_entry", "scenario_digest", "canonical_digest",
            "run_identity", "same_code", "frame_series", "step_at_frames", "split_series",
-           "entry_tilt", "entry_metrics", "MOVED_SERIES"]
+           "entry_tilt", "entry_metrics", "MOVED_SERIES", "stopped_by_guard", "done_run"]

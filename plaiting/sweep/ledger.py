@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dem.io.atomic import remove_temporaries, write_bytes_atomic
-from plaiting.sweep.entry import LEDGER_VERSION, canonical_digest, run_identity
+from plaiting.sweep.entry import LEDGER_VERSION, canonical_digest, done_run, run_identity
 from plaiting.sweep.plan import setting_names
 
 PLAN_FILE = "sweep.json"
@@ -182,7 +182,7 @@ def classify_one(spec, ledger: Path, out_dir: Path | None, fingerprint: str) -> 
     want = identity_of(spec.scenario_sha256, spec.seed, spec.start_state_sha256)
     e, why_e = read_entry(entry_path(ledger, spec.name))
     ident = run_identity(Path(out_dir) / f"{spec.name}.h5") if out_dir else None
-    file_done = ident is not None and ident["status"] == "complete"
+    file_done = done_run(ident)  # complete, or stopped by a guard: its outcome
     file_id = identity_of(ident["scenario_sha256"], ident["seed"],
                           ident["start_state_sha256"]) if file_done else None
     entry_id = identity_of(e["scenario_sha256"], e["seed"],
@@ -206,7 +206,7 @@ def classify_one(spec, ledger: Path, out_dir: Path | None, fingerprint: str) -> 
             f"{fingerprint}")
         return Verdict(spec.name, "stale", note)
     if file_done:
-        return Verdict(spec.name, "recorded", "complete run file, no entry yet"
+        return Verdict(spec.name, "recorded", f"{ident['status']} run file, no entry yet"
                        + (f" ({why_e})" if why_e != "no entry" else ""))
     state = ident["status"] if ident else "no run file"
     return Verdict(spec.name, "missing", f"{why_e}; {state}")

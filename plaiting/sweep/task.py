@@ -132,12 +132,15 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
 
     ``mode``: ``'run'`` (run it from scratch, replacing any file of its name), ``'file'``
     (its complete run file matches the plan: analyse it, run nothing) or ``'ledger'`` (its
-    ledger entry is valid: read it back). A complete run is analysed through
+    ledger entry is valid: read it back). A run that stopped on a stability guard is its
+    outcome (:func:`plaiting.sweep.entry.stopped_by_guard`): it is analysed and entered like
+    a complete one, with its status and stop reason, so that the sweep does not run it
+    again. A complete run is analysed through
     :func:`plaiting.metrics.analyse_run` and entered in ``ledger`` (written
     atomically; the run file itself is only read). Never raises for a run's own failure: the
     row says ``status = 'failed'`` and ``error``.
     """
-    from plaiting.sweep.entry import build_entry, run_identity, same_code
+    from plaiting.sweep.entry import build_entry, run_identity, same_code, stopped_by_guard
     from plaiting.sweep.fingerprint import current_fingerprint
     from plaiting.sweep.ledger import entry_path, read_entry, write_entry
 
@@ -152,8 +155,14 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             # second sweep on this folder, neither deletes a live run nor redoes a done one
             with writer_lock(str(path)):
                 mode = _mode_now(spec, mode, out_dir, ledger)
-                if mode == "run" and _run_or_resume(base, spec, path):
-                    row["resumed"] = True
+                if mode == "run":
+                    try:
+                        if _run_or_resume(base, spec, path):
+                            row["resumed"] = True
+                    except Exception:  # a guard's stop is the run's outcome: enter it
+                        if not (ledger and stopped_by_guard(
+                                {"status": file_status(path), **file_attrs(path)})):
+                            raise
         if mode == "ledger":
             entry, why = read_entry(entry_path(Path(ledger), spec.name))
             if entry is None:
@@ -163,7 +172,8 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             return row
         row["status"] = file_status(path)
         row["wall_s"] = file_attrs(path)["wall_s"]
-        if row["status"] != "complete":
+        stopped = stopped_by_guard({"status": row["status"], **file_attrs(path)})
+        if row["status"] != "complete" and not (stopped and ledger):
             raise RuntimeError(f"run ended {row['status']}: {file_attrs(path)['stop_reason']}")
         metrics = analyse_run(path, [*analyses, "bed_budget"])  # the budget in the same pass
         if mode == "run":
@@ -182,6 +192,8 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
         if ledger:
             write_entry(Path(ledger), entry)
         row.update(entry_row(entry), source="ran" if mode == "run" else "run file")
+        if stopped:  # its outcome, entered: the sweep does not run it again
+            row["error"] = "stopped, entered: " + file_attrs(path)["stop_reason"]
     except Exception as exc:  # noqa: BLE001 - a run's failure is data, not a crash
         line = exc.line() if hasattr(exc, "line") else f"{type(exc).__name__}: {exc}"
         if file_status(path) == "complete":
