@@ -181,8 +181,10 @@ def test_summary_matches_run_files(swept):
                 assert r["bed_tilt.n_frames_used"] == stored["metrics"]["bed_tilt"][
                     "n_frames_used"]
                 assert len(stored["series"]["bed_tilt"]["deg"]) == f["frames/time_s"].shape[0]
-            else:  # a failed run has no entry
-                assert not entry.exists()
+            else:  # a run a guard stopped is its outcome: entered with its stop reason
+                stored = json.loads(entry.read_text())
+                assert stored["status"] == "failed" == r["status"]
+                assert "stability guard 'joint_stretch'" in stored["stop_reason"]
     # no list-valued metric leaks into the table
     assert not any(isinstance(v, list) for r in rows for v in r.values())
     with open(out / SUMMARY_CSV) as fh:
@@ -201,11 +203,12 @@ def test_failing_run_recorded_others_complete(swept):
     assert res.n_failed == 2 and res.n_run == 6 and res.n_skipped == 0
 
 
-def test_rerun_skips_complete_and_redoes_failed(swept):
+def test_rerun_skips_finished_runs_and_redoes_the_unfinished(swept):
     plan, res, mtimes = swept
     out = res.out_dir
     # a complete run's file removed: its ledger entry stands for it, so it is skipped; another
-    # left half-written and its entry gone: redone; the failed ones (no entry): redone
+    # left half-written and its entry gone: redone; the ones a guard stopped are entered as
+    # what they are (the same code and seed stop there again): skipped
     gone, cut = plan.runs[0].name + ".h5", plan.runs[2].name + ".h5"
     (out / gone).unlink()
     with h5py.File(out / cut, "a") as f:
@@ -213,14 +216,16 @@ def test_rerun_skips_complete_and_redoes_failed(swept):
     (out / "ledger" / (plan.runs[2].name + ".json")).unlink()
     mtimes[cut] = (out / cut).stat().st_mtime_ns
     res2 = run_sweep(plan, out, workers=2, progress=False)
-    assert res2.n_skipped == 3 and res2.n_run == 3 and res2.n_failed == 2
+    assert res2.n_skipped == 5 and res2.n_run == 1
     after = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
     for r in res2.rows:
-        if r["param.solver.iterations"] == 10 and r["file"] != cut:
+        if r["file"] != cut:
             assert r["skipped"] and r["source"] == "ledger"
             assert r["file"] == gone or after[r["file"]] == mtimes[r["file"]]
         else:
             assert not r["skipped"] and after[r["file"]] != mtimes.get(r["file"])
+    stopped = [r for r in res2.rows if r["param.solver.iterations"] == 1]
+    assert len(stopped) == 2 and all(r["status"] == "failed" for r in stopped)
     assert not (out / gone).exists() and len(read_summary(out)) == 6
     assert {r["name"]: r["status"] for r in read_summary(out)}[plan.runs[2].name] == "complete"
 
