@@ -331,3 +331,26 @@ def test_each_runs_tilt_is_set_against_its_pull_speed(tmp_path):
 
     assert "mean tilt against V / U" in markdown(res)
     assert "At equal V / U (mean tilt" in markdown(res)
+
+
+def test_a_stopped_entry_is_named_and_left_out_of_the_statistics(tmp_path):
+    """A run a guard stopped is entered as its outcome: the report names it with its stop
+    reason and keeps it out of every figure; the runs still to go do not count it."""
+    import shutil
+
+    from plaiting.report.variant_effects import variant_effects
+
+    src = ROOT / "results" / "tilt_laying"
+    led = tmp_path / "l"
+    shutil.copytree(src, led)
+    stopped = [p for p in led.glob("*seed-*.json")
+               if json.loads(p.read_text()).get("status") == "failed"]
+    assert stopped, "the shipped laying ledger holds a stopped run"
+    res = variant_effects(led, from_s=310.0)
+    note = [n for n in res["notes"] if "stopped before their end" in n]
+    assert len(note) == 1 and "overflow" in note[0]
+    arm = [s for s in res["settings"] if s["params"].get("emitter.period_s") == 1.072]
+    assert len(arm) == 1 and arm[0]["done"] == 0 and arm[0]["per_seed"] == []
+    complete = sum(json.loads(p.read_text()).get("status") == "complete"
+                   for p in led.glob("*seed-*.json"))
+    assert sum(s["done"] for s in res["settings"]) == complete

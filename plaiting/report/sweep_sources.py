@@ -8,8 +8,10 @@ The sweep report (:mod:`plaiting.report.sweep_pages`) works on a list of run dic
   needed. Every run the ledger's plan names is listed: ``complete`` when its entry matches
   the planned scenario digest and seed and this code's trajectory fingerprint; ``stale``
   when the fingerprint differs (left out of the statistics unless ``include_stale``, where it
-  counts as complete and is named); ``differs`` when the entry ran another scenario or seed;
-  ``missing`` when there is no entry. Entries the plan does not name are named in a note.
+  counts as complete and is named); ``stopped`` when its entry is a run a stability guard
+  stopped (its outcome: named in a note, left out of the statistics); ``differs`` when the
+  entry ran another scenario or seed; ``missing`` when there is no entry. Entries the plan
+  does not name are named in a note.
 - :func:`runs_from_folder`: a sweep folder written before the ledger (summary table + run
   files; the tilt series from each run file's stored analysis, analysed now when absent).
 """
@@ -81,7 +83,7 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
     if not keys and planned:
         keys = list(planned[0].get("params") or {})
     fp = current_fingerprint()
-    runs, stale, notes = [], [], []
+    runs, stale, notes, stopped = [], [], [], []
     for p in planned:
         params = {k: (p.get("params") or {}).get(k) for k in keys}
         e = entries.get(p["name"])
@@ -94,6 +96,13 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
                              error="its entry ran another scenario, seed or start state "
                              "than the plan",
                              wall_s=e.get("wall_s")))
+            continue
+        if e.get("status") not in (None, "", "complete"):  # a guard stopped it: its outcome
+            runs.append(_run(p["name"], p["seed"], "stopped", params, threshold,
+                             error=str(e.get("stop_reason") or e.get("status")),
+                             wall_s=e.get("wall_s")))
+            stopped.append(f"{p['name']} at {float(e.get('sim_time_s') or 0):g} s: "
+                           + str(e.get("stop_reason") or e.get("status"))[:160])
             continue
         is_stale = e.get("fingerprint") != fp
         if is_stale:
@@ -114,6 +123,10 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
                      + ", ".join(stale[:20]) + (" ..." if len(stale) > 20 else "")
                      + ("; counted in the statistics (--include-stale)." if include_stale
                         else "; left out of the statistics (--include-stale counts them)."))
+    if stopped:
+        notes.append(f"{len(stopped)} runs stopped before their end (a stability guard; "
+                     "entered as their outcome, left out of the statistics): "
+                     + "; ".join(stopped[:10]) + (" ..." if len(stopped) > 10 else ""))
     differs = [r["name"] for r in runs if r["status"] == "differs"]
     if differs:
         notes.append(f"{len(differs)} entries ran another scenario, seed or start state than "

@@ -342,7 +342,7 @@ def variant_effects(ledger: Path, *, from_s: float | None = None, to_s: float | 
         at_v[st] = {"effects": a["effects"], "per_unit_v_over_u": a["covariate"],
                     "dof": a["dof"]}
     walls = [float(e["wall_s"]) for _, e in done if isinstance(e.get("wall_s"), (int, float))]
-    left = len(runs) - len(done)
+    left = sum(r["status"] not in ("complete", "stopped") for r in runs)
     med = float(np.median(walls)) if walls else None
     return {"ledger": str(ledger), "estimator": estimator, "from_s": from_s, "to_s": to_s,
             "baseline": baseline, "settings": settings, "notes": notes,
