@@ -696,3 +696,27 @@ def test_the_plan_records_each_runs_canonical_digest(sweep):
     for r in info["runs"]:
         e, _ = read_entry(led / f"{r['name']}.json")
         assert r["scenario_canonical_sha256"] == canonical_digest(e["scenario_toml"])
+
+
+def test_a_run_file_of_code_that_made_other_entries_takes_their_fingerprint(tmp_path):
+    """A run file entered by later code (a sweep's stopped run entered from its file) gets
+    the fingerprint of the entries its own code made in the same ledger; none when its
+    commit is dirty, when no entry of its code has one, or when they disagree."""
+    from plaiting.sweep.task import _fingerprint_of_code
+
+    code = {"jbox": "0.1.0", "git_commit": "abc", "libraries": {"pymunk": "7.1.0"},
+            "command_line": "jbox sweep ..."}
+
+    def put(name, versions, fp):
+        (tmp_path / f"{name}.json").write_text(json.dumps(
+            {"ledger_version": 1, "name": name, "seed": 1, "scenario_sha256": "",
+             "metrics": {}, "series": {}, "fingerprint": fp,
+             "provenance": {"run": versions}}))
+
+    put("a", {**code, "command_line": "other"}, "fp1-x")
+    put("b", {**code, "git_commit": "def"}, "fp1-y")
+    assert _fingerprint_of_code(code, str(tmp_path)) == "fp1-x"
+    assert _fingerprint_of_code({**code, "git_commit": "abc+dirty"}, str(tmp_path)) is None
+    assert _fingerprint_of_code({**code, "git_commit": "zzz"}, str(tmp_path)) is None
+    put("c", code, "fp1-z")
+    assert _fingerprint_of_code(code, str(tmp_path)) is None  # they disagree: unknown

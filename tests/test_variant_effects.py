@@ -346,11 +346,14 @@ def test_a_stopped_entry_is_named_and_left_out_of_the_statistics(tmp_path):
     stopped = [p for p in led.glob("*seed-*.json")
                if json.loads(p.read_text()).get("status") == "failed"]
     assert stopped, "the shipped laying ledger holds a stopped run"
-    res = variant_effects(led, from_s=310.0)
+    for p in led.glob("*seed-*.json"):  # seed 2 only: later seeds may stop or not
+        if json.loads(p.read_text()).get("seed") != 2:
+            p.unlink()
+    res = variant_effects(led, from_s=310.0, include_stale=True)
     note = [n for n in res["notes"] if "stopped before their end" in n]
     assert len(note) == 1 and "overflow" in note[0]
     arm = [s for s in res["settings"] if s["params"].get("emitter.period_s") == 1.072]
     assert len(arm) == 1 and arm[0]["done"] == 0 and arm[0]["per_seed"] == []
     complete = sum(json.loads(p.read_text()).get("status") == "complete"
                    for p in led.glob("*seed-*.json"))
-    assert sum(s["done"] for s in res["settings"]) == complete
+    assert complete == 3 and sum(s["done"] for s in res["settings"]) == complete

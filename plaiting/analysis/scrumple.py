@@ -179,8 +179,15 @@ def stroke_turns(t_s: np.ndarray, x_m: np.ndarray, modulation_period_s: float,
         return np.zeros(0, int)
     xs = np.convolve(x_m, np.ones(k) / k, mode="valid")  # xs[i] averages x[i : i + k]
     back = back_fraction * float(np.ptp(xs))
-    turns, up, ext = [], xs[1] >= xs[0], 0
-    for i in range(1, len(xs)):
+    far = np.nonzero(np.abs(xs - xs[0]) > back)[0]
+    if not len(far):
+        return np.zeros(0, int)
+    # the first direction from the first move beyond ``back`` (a flat or clipped start
+    # would otherwise guess it), the extreme so far on that side
+    up = bool(xs[far[0]] > xs[0])
+    ext = int(np.argmax(xs[:far[0] + 1]) if up else np.argmin(xs[:far[0] + 1]))
+    turns = []
+    for i in range(far[0], len(xs)):
         if (xs[i] >= xs[ext]) if up else (xs[i] <= xs[ext]):
             ext = i
         elif abs(xs[i] - xs[ext]) > back:

@@ -50,7 +50,9 @@ def _same_run(entry: dict, ident: dict | None) -> str:
 
     if ident is None:
         return "its run file is not here"
-    if ident["status"] != "complete":
+    from plaiting.sweep.entry import done_run
+
+    if not done_run(ident):
         return f"its run file is {ident['status'] or 'not complete'}"
     if identity_of(ident["scenario_sha256"], ident["seed"], ident["start_state_sha256"]) != \
             identity_of(entry.get("scenario_sha256"), entry.get("seed"),

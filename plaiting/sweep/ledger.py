@@ -24,8 +24,9 @@ started from a packed state) all match the plan's (:func:`identity_of`).
   code's trajectory fingerprint: skipped, even when its run file is gone;
 - ``stale``: such an entry, but its fingerprint differs from this code's (or is unknown): the
   code now gives other trajectories; redone unless the sweep is told to keep stale entries;
-- ``recorded``: no entry, but a complete run file with the planned digest and seed: entered
-  from the file (analysed, not run again);
+- ``recorded``: no entry, but a complete run file (or one a stability guard stopped: its
+  outcome) with the planned digest and seed: entered from the file (analysed, not run
+  again);
 - ``differs``: an entry or a complete run file under the run's name holds another scenario or
   seed: the sweep refuses, naming the runs, unless told to redo them;
 - ``missing``: nothing usable (no entry, an unreadable entry, or a run file that is not

@@ -124,11 +124,13 @@ def _ago(s: float) -> str:
 
 
 def median_wall_s(entries: dict[str, dict]) -> float | None:
-    """Median ``wall_s`` (s) over the ledger's entries that have one."""
+    """Median ``wall_s`` (s) over the ledger's complete entries that have one (a run a guard
+    stopped ran only part of its length)."""
     import numpy as np
 
     w = [float(e["wall_s"]) for e in entries.values()
-         if isinstance(e.get("wall_s"), (int, float)) and math.isfinite(e["wall_s"])]
+         if e.get("status", "complete") == "complete"
+         and isinstance(e.get("wall_s"), (int, float)) and math.isfinite(e["wall_s"])]
     return float(np.median(w)) if w else None
 
 

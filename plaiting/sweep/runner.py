@@ -31,8 +31,10 @@ again when it starts, holding the run's writer lock (:mod:`dem.io.lock`) to its 
 run entered since the plan was made (by a worker Dask took for lost and restarted, or by
 a second sweep on the folder) is read back, not run again, and a run another process is
 writing fails its row, naming that process, with its files left alone. A
-failing run is a row with ``status = 'failed'`` and its error, no entry; it never stops the
-sweep. Runs start seed by seed (every setting of the first seed, then of the next), so a
+failing run is a row with ``status = 'failed'`` and its error; it never stops the sweep. A
+run a stability guard stopped is its outcome: entered with its stop reason and not run
+again (:func:`plaiting.sweep.entry.stopped_by_guard`); any other failure gets no entry.
+Runs start seed by seed (every setting of the first seed, then of the next), so a
 sweep stopped part-way holds whole seeds: paired comparisons of every setting. The summary
 is rewritten after every finished run, so an interrupted sweep leaves a
 table of what finished, and every finished run's entry.

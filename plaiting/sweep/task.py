@@ -126,6 +126,21 @@ def _run_or_resume(base: str, spec: RunSpec, path: Path) -> bool:
     return False
 
 
+def _fingerprint_of_code(made_by: dict, ledger: str | None) -> str | None:
+    """The fingerprint of the code that made a run file (its ``versions``), where that same
+    code (:func:`plaiting.sweep.entry.same_code`: commit and libraries) made other entries
+    of ``ledger`` that carry one; None where none did (the fingerprint is then unknown)."""
+    from plaiting.sweep.entry import same_code
+    from plaiting.sweep.ledger import read_ledger
+
+    if not ledger or not made_by or str(made_by.get("git_commit") or "").endswith("+dirty"):
+        return None
+    _, entries, _ = read_ledger(Path(ledger))
+    fps = {e.get("fingerprint") for e in entries.values() if e.get("fingerprint")
+           and same_code(made_by, (e.get("provenance") or {}).get("run") or {})}
+    return fps.pop() if len(fps) == 1 else None
+
+
 def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: str = "run",
             ledger: str | None = None) -> dict:
     """Do one run's task and return its summary row; on a worker.
@@ -183,8 +198,10 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
 
             made_by = (run_identity(path) or {}).get("versions") or {}
             known = same_code(made_by, versions())
-            fp = current_fingerprint() if known else None
+            fp = current_fingerprint() if known else _fingerprint_of_code(made_by, ledger)
             note = "" if known else (
+                "entered from its run file; its code made other entries of this ledger, "
+                "whose fingerprint it takes") if fp else (
                 f"entered from a run file of jbox {made_by.get('jbox', '?')} (git "
                 f"{str(made_by.get('git_commit') or '?')[:12]}): the fingerprint of the code "
                 "that made it is unknown")
@@ -196,9 +213,11 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             row["error"] = "stopped, entered: " + file_attrs(path)["stop_reason"]
     except Exception as exc:  # noqa: BLE001 - a run's failure is data, not a crash
         line = exc.line() if hasattr(exc, "line") else f"{type(exc).__name__}: {exc}"
-        if file_status(path) == "complete":
-            row["status"] = "complete"
-            line = "analysis or ledger entry failed: " + line
+        attrs = {"status": file_status(path), **file_attrs(path)}
+        if attrs["status"] == "complete" or stopped_by_guard(attrs):
+            row["status"] = attrs["status"]
+            line = ("analysis or ledger entry failed: " + line if attrs["status"] == "complete"
+                    else "stopped, analysis or ledger entry failed: " + line)
         else:
             row["status"] = "failed"
             row["wall_s"] = file_attrs(path)["wall_s"] if path.exists() else math.nan
@@ -220,6 +239,8 @@ def entry_row(entry: dict) -> dict:
            "scenario_sha256": entry.get("scenario_sha256", ""),
            "fingerprint": entry.get("fingerprint") or ""}
     row["wall_s"] = math.nan if row["wall_s"] is None else float(row["wall_s"])
+    if row["status"] != "complete" and entry.get("stop_reason"):
+        row["error"] = "stopped, entered: " + str(entry["stop_reason"])
     row.update(flatten(entry.get("metrics") or {}))
     row.update(flatten(tilt_stats(t, deg, DEFAULT_THRESHOLD_DEG), "tilt."))
     return row
