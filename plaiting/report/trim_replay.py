@@ -104,7 +104,9 @@ def _entries(paths: list[str]) -> list[dict]:
         else:
             raise ReplayError(f"entries: {p} is neither a ledger folder nor an entry file; "
                               "give results/<sweep>/ or its .json entries")
-    return [json.loads(f.read_text()) for f in files]
+    entries = [json.loads(f.read_text()) for f in files]
+    # a run a guard stopped is entered as its outcome, not as a run to measure
+    return [e for e in entries if e.get("status", "complete") == "complete"]
 
 
 def markdown(rows: list[dict]) -> str:
