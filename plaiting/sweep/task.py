@@ -41,6 +41,12 @@ def file_status(path: Path) -> str:
         return "unreadable"
 
 
+def file_state(path: Path) -> dict:
+    """``status``, ``wall_s`` and ``stop_reason`` of a run file (what
+    :func:`plaiting.sweep.entry.stopped_by_guard` reads)."""
+    return {"status": file_status(path), **file_attrs(path)}
+
+
 def file_attrs(path: Path) -> dict:
     import h5py
 
@@ -175,8 +181,7 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
                         if _run_or_resume(base, spec, path):
                             row["resumed"] = True
                     except Exception:  # a guard's stop is the run's outcome: enter it
-                        if not (ledger and stopped_by_guard(
-                                {"status": file_status(path), **file_attrs(path)})):
+                        if not (ledger and stopped_by_guard(file_state(path))):
                             raise
         if mode == "ledger":
             entry, why = read_entry(entry_path(Path(ledger), spec.name))
@@ -185,11 +190,10 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
             row.update(entry_row(entry), skipped=True, source="ledger")
             row["task_s"] = time.perf_counter() - t0
             return row
-        row["status"] = file_status(path)
-        row["wall_s"] = file_attrs(path)["wall_s"]
-        stopped = stopped_by_guard({"status": row["status"], **file_attrs(path)})
-        if row["status"] != "complete" and not (stopped and ledger):
-            raise RuntimeError(f"run ended {row['status']}: {file_attrs(path)['stop_reason']}")
+        attrs = file_state(path)
+        row["status"], row["wall_s"] = attrs["status"], attrs["wall_s"]
+        if row["status"] != "complete" and not (ledger and stopped_by_guard(attrs)):
+            raise RuntimeError(f"run ended {row['status']}: {attrs['stop_reason']}")
         metrics = analyse_run(path, [*analyses, "bed_budget"])  # the budget in the same pass
         if mode == "run":
             fp, note = current_fingerprint(), ""
@@ -208,19 +212,18 @@ def run_one(base: str, spec: RunSpec, out_dir: str, analyses: list[str], mode: s
         entry = build_entry(spec, path, metrics, analyses, fingerprint=fp, fingerprint_note=note)
         if ledger:
             write_entry(Path(ledger), entry)
+        # a stopped run's row says so (entry_row): entered, the sweep does not run it again
         row.update(entry_row(entry), source="ran" if mode == "run" else "run file")
-        if stopped:  # its outcome, entered: the sweep does not run it again
-            row["error"] = "stopped, entered: " + file_attrs(path)["stop_reason"]
     except Exception as exc:  # noqa: BLE001 - a run's failure is data, not a crash
         line = exc.line() if hasattr(exc, "line") else f"{type(exc).__name__}: {exc}"
-        attrs = {"status": file_status(path), **file_attrs(path)}
+        attrs = file_state(path)
         if attrs["status"] == "complete" or stopped_by_guard(attrs):
             row["status"] = attrs["status"]
             line = ("analysis or ledger entry failed: " + line if attrs["status"] == "complete"
                     else "stopped, analysis or ledger entry failed: " + line)
         else:
             row["status"] = "failed"
-            row["wall_s"] = file_attrs(path)["wall_s"] if path.exists() else math.nan
+            row["wall_s"] = attrs["wall_s"] if path.exists() else math.nan
         row["error"] = line.replace("\n", " ")
         if os.environ.get("JBOX_SWEEP_DEBUG"):
             row["error"] += " | " + traceback.format_exc().replace("\n", " | ")
@@ -255,5 +258,5 @@ def base_row(spec: RunSpec, path: Path) -> dict:
     return row
 
 
-__all__ = ["run_one", "resumable", "file_status", "file_attrs", "remove_run_files",
+__all__ = ["run_one", "resumable", "file_status", "file_attrs", "file_state", "remove_run_files",
            "entry_row", "base_row"]
