@@ -98,11 +98,10 @@ def runs_from_ledger(ledger: Path, threshold: float, include_stale: bool = False
                              wall_s=e.get("wall_s")))
             continue
         if e.get("status") not in (None, "", "complete"):  # a guard stopped it: its outcome
-            runs.append(_run(p["name"], p["seed"], "stopped", params, threshold,
-                             error=str(e.get("stop_reason") or e.get("status")),
+            why = str(e.get("stop_reason") or e.get("status"))
+            runs.append(_run(p["name"], p["seed"], "stopped", params, threshold, error=why,
                              wall_s=e.get("wall_s")))
-            stopped.append(f"{p['name']} at {float(e.get('sim_time_s') or 0):g} s: "
-                           + str(e.get("stop_reason") or e.get("status"))[:160])
+            stopped.append(f"{p['name']} at {float(e.get('sim_time_s') or 0):g} s: {why[:160]}")
             continue
         is_stale = e.get("fingerprint") != fp
         if is_stale:

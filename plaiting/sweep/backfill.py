@@ -108,9 +108,8 @@ def _has_it(entry: dict, analyses: list[str] | None) -> bool:
 
 
 def _passes(prov: dict) -> list[dict]:
-    """The entry's re-analysis passes, oldest first (one pass was once kept as a dict)."""
-    r = prov.get("reanalysed") or []
-    return [r] if isinstance(r, dict) else list(r)
+    """The entry's re-analysis passes, oldest first."""
+    return list(prov.get("reanalysed") or [])
 
 
 def _add_budget(entry: dict, run: Path) -> None:
